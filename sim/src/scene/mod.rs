@@ -1,0 +1,259 @@
+//! The simulated world: an infinite ground plane plus static and moving analytic
+//! primitives, each with a reflectivity, cast exactly by rays at a given true time.
+
+mod motion;
+mod shapes;
+mod street;
+
+pub use motion::{MovingBox, Path, PlanarPose, Waypoint};
+pub use shapes::{Bound, BoxShape, Cylinder, Ray};
+pub use street::{BUILDING_LINE, EGO_LANE_Y};
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use shapes::RayPrep;
+
+/// What an object is, for ground truth and for choosing plausible returns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectClass {
+    Ground,
+    Building,
+    Kerb,
+    ParkedCar,
+    Pole,
+    Tree,
+    Pedestrian,
+    Car,
+}
+
+/// The nearest surface a ray meets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Distance from the ray origin along the unit direction, metres.
+    pub range_m: f64,
+    /// Calibrated reflectivity 0-255 of the surface.
+    pub reflectivity: u8,
+    pub object_id: u32,
+}
+
+/// A static primitive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    Box(BoxShape),
+    Cylinder(Cylinder),
+}
+
+impl Shape {
+    pub fn bound(&self) -> Bound {
+        match self {
+            Shape::Box(b) => b.bound(),
+            Shape::Cylinder(c) => c.bound(),
+        }
+    }
+}
+
+/// A static object with its identity; ids are unique within a scene, 0 is the ground.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StaticObject {
+    pub id: u32,
+    pub class: ObjectClass,
+    pub reflectivity: u8,
+    pub shape: Shape,
+}
+
+/// A moving object (pose a known function of time).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MovingObject {
+    pub id: u32,
+    pub class: ObjectClass,
+    pub reflectivity: u8,
+    pub body: MovingBox,
+}
+
+/// Static primitive with the trigonometry and bound it needs at cast time.
+#[derive(Clone, Copy, Debug)]
+struct Prepared {
+    bound: Bound,
+    shape: Shape,
+    cos: f64,
+    sin: f64,
+    id: u32,
+    reflectivity: u8,
+}
+
+impl Prepared {
+    fn new(shape: Shape, id: u32, reflectivity: u8) -> Self {
+        let (sin, cos) = match shape {
+            Shape::Box(b) => b.yaw_rad.sin_cos(),
+            Shape::Cylinder(_) => (0.0, 1.0),
+        };
+        Self {
+            bound: shape.bound(),
+            shape,
+            cos,
+            sin,
+            id,
+            reflectivity,
+        }
+    }
+
+    #[inline]
+    fn intersect(&self, ray: &Ray, t_min: f64, t_max: f64) -> Option<f64> {
+        match &self.shape {
+            Shape::Box(b) => b.intersect_with_rotation(ray, self.cos, self.sin, t_min, t_max),
+            Shape::Cylinder(c) => c.intersect(ray, t_min, t_max),
+        }
+    }
+}
+
+/// The moving objects resolved at one instant; reused between columns to avoid allocation.
+#[derive(Clone, Debug, Default)]
+pub struct Snapshot {
+    t_s: f64,
+    movers: Vec<Prepared>,
+}
+
+impl Snapshot {
+    pub fn time_s(&self) -> f64 {
+        self.t_s
+    }
+}
+
+/// Ground plane z = 0 plus primitives. Deterministic; built once, then only read.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    ground_reflectivity: u8,
+    statics: Vec<StaticObject>,
+    movers: Vec<MovingObject>,
+    prepared: Vec<Prepared>,
+}
+
+/// Id of the ground plane in every scene.
+pub const GROUND_ID: u32 = 0;
+
+/// Hits closer than this are ignored so a ray starting on a surface does not see it.
+const T_MIN: f64 = 1e-9;
+
+impl Scene {
+    /// An empty scene with only the ground plane.
+    pub fn new(ground_reflectivity: u8) -> Self {
+        Self {
+            ground_reflectivity,
+            statics: Vec::new(),
+            movers: Vec::new(),
+            prepared: Vec::new(),
+        }
+    }
+
+    fn next_id(&self) -> u32 {
+        1 + (self.statics.len() + self.movers.len()) as u32
+    }
+
+    /// Adds a static primitive and returns its object id.
+    pub fn add_static(&mut self, class: ObjectClass, reflectivity: u8, shape: Shape) -> u32 {
+        let id = self.next_id();
+        self.statics.push(StaticObject {
+            id,
+            class,
+            reflectivity,
+            shape,
+        });
+        self.prepared.push(Prepared::new(shape, id, reflectivity));
+        id
+    }
+
+    pub fn add_box(&mut self, class: ObjectClass, reflectivity: u8, b: BoxShape) -> u32 {
+        self.add_static(class, reflectivity, Shape::Box(b))
+    }
+
+    pub fn add_cylinder(&mut self, class: ObjectClass, reflectivity: u8, c: Cylinder) -> u32 {
+        self.add_static(class, reflectivity, Shape::Cylinder(c))
+    }
+
+    /// Adds a moving box and returns its object id.
+    pub fn add_moving(&mut self, class: ObjectClass, reflectivity: u8, body: MovingBox) -> u32 {
+        let id = self.next_id();
+        self.movers.push(MovingObject {
+            id,
+            class,
+            reflectivity,
+            body,
+        });
+        id
+    }
+
+    pub fn ground_reflectivity(&self) -> u8 {
+        self.ground_reflectivity
+    }
+    pub fn statics(&self) -> &[StaticObject] {
+        &self.statics
+    }
+    pub fn movers(&self) -> &[MovingObject] {
+        &self.movers
+    }
+
+    /// Class of an object id (`None` for unknown ids).
+    pub fn class_of(&self, id: u32) -> Option<ObjectClass> {
+        if id == GROUND_ID {
+            return Some(ObjectClass::Ground);
+        }
+        self.statics
+            .iter()
+            .find(|o| o.id == id)
+            .map(|o| o.class)
+            .or_else(|| self.movers.iter().find(|o| o.id == id).map(|o| o.class))
+    }
+
+    /// Resolves the moving objects at `t_s` into `snap`.
+    pub fn snapshot_into(&self, t_s: f64, snap: &mut Snapshot) {
+        snap.t_s = t_s;
+        snap.movers.clear();
+        snap.movers.extend(
+            self.movers
+                .iter()
+                .map(|m| Prepared::new(Shape::Box(m.body.at(t_s)), m.id, m.reflectivity)),
+        );
+    }
+
+    pub fn snapshot(&self, t_s: f64) -> Snapshot {
+        let mut s = Snapshot::default();
+        self.snapshot_into(t_s, &mut s);
+        s
+    }
+
+    /// Nearest hit of the ray (unit `dir`) at true time `t_s`, without range limit.
+    pub fn cast(&self, origin: Vector3<f64>, dir: Vector3<f64>, t_s: f64) -> Option<Hit> {
+        let snap = self.snapshot(t_s);
+        self.cast_in(&snap, &Ray::new(origin, dir), f64::INFINITY)
+    }
+
+    /// Nearest hit closer than `t_max` with the moving objects frozen as in `snap`.
+    pub fn cast_in(&self, snap: &Snapshot, ray: &Ray, t_max: f64) -> Option<Hit> {
+        let mut best_t = t_max;
+        let mut best: Option<(u32, u8)> = None;
+        // Ground plane z = 0, seen from above only (the sensor never goes below it).
+        if ray.dir.z < 0.0 && ray.origin.z > 0.0 {
+            let t = -ray.origin.z / ray.dir.z;
+            if t < best_t {
+                best_t = t;
+                best = Some((GROUND_ID, self.ground_reflectivity));
+            }
+        }
+        let prep = RayPrep::new(ray);
+        for p in self.prepared.iter().chain(snap.movers.iter()) {
+            if !p.bound.may_hit(ray, &prep, best_t) {
+                continue;
+            }
+            if let Some(t) = p.intersect(ray, T_MIN, best_t) {
+                best_t = t;
+                best = Some((p.id, p.reflectivity));
+            }
+        }
+        best.map(|(object_id, reflectivity)| Hit {
+            range_m: best_t,
+            reflectivity,
+            object_id,
+        })
+    }
+}
