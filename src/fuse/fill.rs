@@ -1,0 +1,481 @@
+//! NaN fill of a fused organized frame: empty pixels of present sensors take the mean of
+//! their measured 4-neighbours, either as in the seed paper or only where the neighbours'
+//! ranges agree, so no point is invented between two surfaces.
+
+use super::frame::{FusedFrame, NO_SOURCE, mask};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum FillError {
+    #[error("fused frame field {field} has {len} elements, expected {expected} (height x width)")]
+    Shape {
+        field: &'static str,
+        len: usize,
+        expected: usize,
+    },
+}
+
+/// What a fill pass did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FillStats {
+    /// Empty pixels in rows of present sensors.
+    pub candidates: usize,
+    pub filled: usize,
+    /// Candidates without any measured 4-neighbour.
+    pub no_neighbour: usize,
+    /// Candidates left empty because their neighbours lie on different surfaces, or only
+    /// one neighbour was measured (edge-aware fill only).
+    pub rejected: usize,
+}
+
+/// The seed paper's fill: mean of the measured left, right, upper and lower neighbours
+/// (columns wrap around, rows do not). Kept as the reference method.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PaperFill;
+
+/// Fill only from neighbours on one surface: all measured neighbours agree in range
+/// (within `max(max_range_diff_m, relative * range)`, at least two of them), or else one
+/// opposite pair (left+right or up+down) agrees and the other does not; otherwise the pixel
+/// stays empty. A pixel between two agreeing neighbours is interpolated, never extrapolated.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct EdgeAwareFill {
+    pub max_range_diff_m: f32,
+    pub relative: f32,
+}
+
+impl Default for EdgeAwareFill {
+    /// 0.3 m absolute covers OS1 range noise (a few cm) with margin; 3 % relative admits a
+    /// plane seen at up to ~70 deg incidence between neighbouring beams, yet rejects the
+    /// metres-deep steps at object borders.
+    fn default() -> Self {
+        Self {
+            max_range_diff_m: 0.3,
+            relative: 0.03,
+        }
+    }
+}
+
+/// Fill method as chosen in the configuration (`fill = "paper" | "edge_aware" | "none"`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FillMethod {
+    None,
+    Paper,
+    /// Default: it never creates points floating between a near and a far surface
+    /// (docs/FUSION.md has the comparison).
+    #[default]
+    EdgeAware,
+}
+
+/// Configuration of the fill stage: the method and the edge-aware thresholds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct FillConfig {
+    pub method: FillMethod,
+    #[serde(flatten)]
+    pub edge_aware: EdgeAwareFill,
+}
+
+impl FillConfig {
+    pub fn apply(&self, frame: &mut FusedFrame) -> Result<FillStats, FillError> {
+        match self.method {
+            FillMethod::None => Ok(FillStats::default()),
+            FillMethod::Paper => PaperFill.fill(frame),
+            FillMethod::EdgeAware => self.edge_aware.fill(frame),
+        }
+    }
+}
+
+// Neighbour bits.
+const LEFT: u8 = 1;
+const RIGHT: u8 = 2;
+const UP: u8 = 4;
+const DOWN: u8 = 8;
+
+enum Choice {
+    Use(u8),
+    NoNeighbour,
+    Rejected,
+}
+
+impl PaperFill {
+    pub fn fill(&self, frame: &mut FusedFrame) -> Result<FillStats, FillError> {
+        fill_frame(frame, |valid, _| {
+            if valid == 0 {
+                Choice::NoNeighbour
+            } else {
+                Choice::Use(valid)
+            }
+        })
+    }
+}
+
+impl EdgeAwareFill {
+    pub fn fill(&self, frame: &mut FusedFrame) -> Result<FillStats, FillError> {
+        let (abs, rel) = (self.max_range_diff_m, self.relative);
+        let agree = move |a: f32, b: f32| (a - b).abs() <= abs.max(rel * a.min(b));
+        fill_frame(frame, move |valid, r: &[f32; 4]| {
+            if valid == 0 {
+                return Choice::NoNeighbour;
+            }
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for (k, &rk) in r.iter().enumerate() {
+                if valid & (1 << k) != 0 {
+                    lo = lo.min(rk);
+                    hi = hi.max(rk);
+                }
+            }
+            if valid.count_ones() >= 2 && agree(lo, hi) {
+                return Choice::Use(valid);
+            }
+            let pair = |bits: u8, a: usize, b: usize| valid & bits == bits && agree(r[a], r[b]);
+            match (pair(LEFT | RIGHT, 0, 1), pair(UP | DOWN, 2, 3)) {
+                (true, false) => Choice::Use(LEFT | RIGHT),
+                (false, true) => Choice::Use(UP | DOWN),
+                _ => Choice::Rejected,
+            }
+        })
+    }
+}
+
+fn check_shape(frame: &FusedFrame) -> Result<usize, FillError> {
+    let expected = frame.height * frame.width;
+    let lens = [
+        ("x", frame.x.len()),
+        ("y", frame.y.len()),
+        ("z", frame.z.len()),
+        ("range_m", frame.range_m.len()),
+        ("signal", frame.signal.len()),
+        ("reflectivity", frame.reflectivity.len()),
+        ("near_ir", frame.near_ir.len()),
+        ("t_rel_ns", frame.t_rel_ns.len()),
+        ("source", frame.source.len()),
+        ("mask", frame.mask.len()),
+    ];
+    for (field, len) in lens {
+        if len != expected {
+            return Err(FillError::Shape {
+                field,
+                len,
+                expected,
+            });
+        }
+    }
+    Ok(expected)
+}
+
+/// The single pass shared by both methods. Only MEASURED pixels are read as neighbours and
+/// only EMPTY ones written, so the result does not depend on visiting order (no cascade).
+fn fill_frame<F>(frame: &mut FusedFrame, choose: F) -> Result<FillStats, FillError>
+where
+    F: Fn(u8, &[f32; 4]) -> Choice,
+{
+    check_shape(frame)?;
+    let (h, w) = (frame.height, frame.width);
+    let mut stats = FillStats::default();
+    for row in 0..h {
+        let base = row * w;
+        for col in 0..w {
+            let i = base + col;
+            if frame.mask[i] != mask::EMPTY || frame.source[i] == NO_SOURCE {
+                continue;
+            }
+            stats.candidates += 1;
+            // Column index wraps: the image is a 360 degree panorama.
+            let left = base + if col == 0 { w - 1 } else { col - 1 };
+            let right = base + if col + 1 == w { 0 } else { col + 1 };
+            let nb = [
+                left,
+                right,
+                if row > 0 { i - w } else { i },
+                if row + 1 < h { i + w } else { i },
+            ];
+            let mut valid = 0u8;
+            let mut ranges = [0.0f32; 4];
+            for (k, &j) in nb.iter().enumerate() {
+                let inside = match k {
+                    2 => row > 0,
+                    3 => row + 1 < h,
+                    _ => w > 1,
+                };
+                if inside && frame.mask[j] == mask::MEASURED {
+                    valid |= 1 << k;
+                    ranges[k] = frame.range_m[j];
+                }
+            }
+            match choose(valid, &ranges) {
+                Choice::Use(bits) => {
+                    write_mean(frame, i, &nb, bits);
+                    stats.filled += 1;
+                }
+                Choice::NoNeighbour => stats.no_neighbour += 1,
+                Choice::Rejected => stats.rejected += 1,
+            }
+        }
+    }
+    Ok(stats)
+}
+
+fn write_mean(frame: &mut FusedFrame, i: usize, nb: &[usize; 4], bits: u8) {
+    let mut sum = [0.0f32; 7];
+    let mut t_sum = 0u64;
+    let mut n = 0u32;
+    for (k, &j) in nb.iter().enumerate() {
+        if bits & (1 << k) == 0 {
+            continue;
+        }
+        n += 1;
+        let v = [
+            frame.x[j],
+            frame.y[j],
+            frame.z[j],
+            frame.range_m[j],
+            frame.signal[j],
+            frame.reflectivity[j],
+            frame.near_ir[j],
+        ];
+        for (s, v) in sum.iter_mut().zip(v) {
+            *s += v;
+        }
+        t_sum += u64::from(frame.t_rel_ns[j]);
+    }
+    let inv = 1.0 / n as f32;
+    frame.x[i] = sum[0] * inv;
+    frame.y[i] = sum[1] * inv;
+    frame.z[i] = sum[2] * inv;
+    frame.range_m[i] = sum[3] * inv;
+    frame.signal[i] = sum[4] * inv;
+    frame.reflectivity[i] = sum[5] * inv;
+    frame.near_ir[i] = sum[6] * inv;
+    frame.t_rel_ns[i] = (t_sum / u64::from(n)) as u32;
+    frame.mask[i] = mask::FILLED;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::time::{ClockSource, Stamp, Timestamp};
+
+    const N: f32 = f32::NAN;
+
+    /// A frame from a range grid (NaN = empty); other channels derived from the range so
+    /// means can be checked; rows listed in `missing` belong to an absent sensor.
+    fn frame(h: usize, w: usize, ranges: &[f32], missing: &[usize]) -> FusedFrame {
+        assert_eq!(ranges.len(), h * w);
+        let m = |f: fn(f32) -> f32| ranges.iter().map(|&r| f(r)).collect::<Vec<_>>();
+        let measured = |i: usize| !ranges[i].is_nan();
+        FusedFrame {
+            seq: 0,
+            height: h,
+            width: w,
+            stamp: Stamp::new(Timestamp::from_ns(0), 0, ClockSource::Ptp),
+            x: m(|r| r),
+            y: m(|r| 2.0 * r),
+            z: m(|r| -r),
+            range_m: ranges.to_vec(),
+            signal: m(|r| 10.0 * r),
+            reflectivity: m(|r| r + 1.0),
+            near_ir: m(|r| r - 1.0),
+            t_rel_ns: (0..h * w)
+                .map(|i| {
+                    if measured(i) {
+                        100 * (i as u32 % w as u32)
+                    } else {
+                        0
+                    }
+                })
+                .collect(),
+            source: (0..h * w)
+                .map(|i| {
+                    if missing.contains(&(i / w)) {
+                        NO_SOURCE
+                    } else {
+                        0
+                    }
+                })
+                .collect(),
+            mask: (0..h * w)
+                .map(|i| {
+                    if measured(i) {
+                        mask::MEASURED
+                    } else {
+                        mask::EMPTY
+                    }
+                })
+                .collect(),
+            inputs: Vec::new(),
+            verdict: Default::default(),
+        }
+    }
+
+    fn assert_filled(f: &FusedFrame, i: usize, range: f32, t: u32) {
+        assert_eq!(f.mask[i], mask::FILLED, "pixel {i}");
+        assert!(
+            (f.range_m[i] - range).abs() < 1e-5,
+            "{} vs {range}",
+            f.range_m[i]
+        );
+        assert!((f.x[i] - range).abs() < 1e-5);
+        assert!((f.y[i] - 2.0 * range).abs() < 1e-5);
+        assert!((f.z[i] + range).abs() < 1e-5);
+        assert!((f.signal[i] - 10.0 * range).abs() < 1e-4);
+        assert!((f.reflectivity[i] - (range + 1.0)).abs() < 1e-5);
+        assert!((f.near_ir[i] - (range - 1.0)).abs() < 1e-5);
+        assert_eq!(f.t_rel_ns[i], t);
+    }
+
+    #[test]
+    fn paper_single_hole_is_mean_of_four_neighbours() {
+        // Diagonals (100) must not take part.
+        #[rustfmt::skip]
+        let mut f = frame(3, 3, &[
+            100.0, 1.0, 100.0,
+            2.0,   N,   3.0,
+            100.0, 4.0, 100.0,
+        ], &[]);
+        let s = PaperFill.fill(&mut f).unwrap();
+        assert_eq!((s.candidates, s.filled), (1, 1));
+        // Times: up/down at col 1 (100 each), left col 0 (0), right col 2 (200).
+        assert_filled(&f, 4, 2.5, 100);
+    }
+
+    #[test]
+    fn hole_at_wrap_column_uses_last_column() {
+        #[rustfmt::skip]
+        let mut f = frame(2, 4, &[
+            N,   2.0, 9.0, 4.0,
+            6.0, 9.0, 9.0, 9.0,
+        ], &[]);
+        PaperFill.fill(&mut f).unwrap();
+        // Right 2 (t 100), left wraps to col 3: 4 (t 300), down 6 (t 0); no row above.
+        assert_filled(&f, 0, 4.0, 133);
+        let mut g = frame(1, 4, &[1.0, 2.0, 3.0, N], &[]);
+        PaperFill.fill(&mut g).unwrap();
+        // Right wraps to col 0.
+        assert_filled(&g, 3, 2.0, 100);
+    }
+
+    #[test]
+    fn hole_next_to_an_edge() {
+        // Near surface at 5 m on the left and above/below, far at 20 m on the right.
+        #[rustfmt::skip]
+        let cells = [
+            5.0, 5.0, 20.0,
+            5.0, N,   20.0,
+            5.0, 5.0, 20.0,
+        ];
+        let mut paper = frame(3, 3, &cells, &[]);
+        PaperFill.fill(&mut paper).unwrap();
+        assert_filled(&paper, 4, 8.75, 100);
+
+        let mut edge = frame(3, 3, &cells, &[]);
+        let s = EdgeAwareFill::default().fill(&mut edge).unwrap();
+        assert_eq!(s.filled, 1);
+        // Left/right disagree, up/down agree: interpolated vertically.
+        assert_filled(&edge, 4, 5.0, 100);
+    }
+
+    #[test]
+    fn edge_aware_rejects_when_no_pair_is_consistent() {
+        // A corner: near up-left, far down-right; and a lone neighbour.
+        #[rustfmt::skip]
+        let mut f = frame(3, 4, &[
+            9.0, 5.0,  9.0,  N,
+            5.0, N,    20.0, N,
+            9.0, 20.0, 9.0,  N,
+        ], &[]);
+        let s = EdgeAwareFill::default().fill(&mut f).unwrap();
+        assert_eq!(f.mask[5], mask::EMPTY);
+        assert!(f.range_m[5].is_nan());
+        // Col 3: (0,3) has left 9 and right (wrap) 9 -> filled; (1,3) has left 20 and
+        // right 5 only -> rejected; (2,3) left 9, right 9 -> filled.
+        assert_eq!(f.mask[3], mask::FILLED);
+        assert_eq!(f.mask[7], mask::EMPTY);
+        assert_eq!(f.mask[11], mask::FILLED);
+        assert_eq!((s.candidates, s.filled, s.rejected), (4, 2, 2));
+
+        let mut lone = frame(1, 3, &[N, 7.0, N], &[]);
+        // Left/right of (0,0) are (0,2) (empty) and (0,1): one neighbour only.
+        let s = EdgeAwareFill::default().fill(&mut lone).unwrap();
+        assert_eq!((s.filled, s.rejected), (0, 2));
+        let mut lone_paper = frame(1, 3, &[N, 7.0, N], &[]);
+        assert_eq!(PaperFill.fill(&mut lone_paper).unwrap().filled, 2);
+    }
+
+    #[test]
+    fn edge_aware_relative_tolerance_admits_far_planes() {
+        // 50 m vs 51 m: more than 0.3 m but within 3 %.
+        let mut f = frame(1, 3, &[50.0, N, 51.0], &[]);
+        EdgeAwareFill::default().fill(&mut f).unwrap();
+        assert_filled(&f, 1, 50.5, 100);
+        let strict = EdgeAwareFill {
+            max_range_diff_m: 0.3,
+            relative: 0.0,
+        };
+        let mut g = frame(1, 3, &[50.0, N, 51.0], &[]);
+        assert_eq!(strict.fill(&mut g).unwrap().rejected, 1);
+    }
+
+    #[test]
+    fn missing_sensor_row_is_not_filled_nor_used() {
+        #[rustfmt::skip]
+        let cells = [
+            1.0, 1.0, 1.0,
+            N,   N,   N,
+            3.0, N,   3.0,
+        ];
+        for method in [FillMethod::Paper, FillMethod::EdgeAware] {
+            let mut f = frame(3, 3, &cells, &[1]);
+            let cfg = FillConfig {
+                method,
+                ..FillConfig::default()
+            };
+            let s = cfg.apply(&mut f).unwrap();
+            assert_eq!(s.candidates, 1, "{method:?}");
+            assert!(f.mask[3..6].iter().all(|&m| m == mask::EMPTY));
+            assert!(f.range_m[3..6].iter().all(|r| r.is_nan()));
+            // (2,1) from left/right only; the row above is absent.
+            assert_filled(&f, 7, 3.0, 100);
+        }
+    }
+
+    #[test]
+    fn filled_pixels_do_not_feed_other_holes() {
+        let mut f = frame(1, 5, &[2.0, N, N, 4.0, 8.0], &[]);
+        PaperFill.fill(&mut f).unwrap();
+        // (0,1) sees only 2.0, (0,2) sees only 4.0: no cascade.
+        assert_filled(&f, 1, 2.0, 0);
+        assert_filled(&f, 2, 4.0, 300);
+    }
+
+    #[test]
+    fn none_method_and_config_parsing() {
+        let mut f = frame(1, 3, &[1.0, N, 1.0], &[]);
+        let none = FillConfig {
+            method: FillMethod::None,
+            ..FillConfig::default()
+        };
+        assert_eq!(none.apply(&mut f).unwrap(), FillStats::default());
+        assert_eq!(f.mask[1], mask::EMPTY);
+        assert_eq!(FillConfig::default().method, FillMethod::EdgeAware);
+        let cfg: FillConfig = serde_json::from_str(r#"{"method":"paper","relative":0.1}"#).unwrap();
+        assert_eq!(cfg.method, FillMethod::Paper);
+        assert_eq!(cfg.edge_aware.relative, 0.1);
+        assert_eq!(cfg.edge_aware.max_range_diff_m, 0.3);
+        assert!(serde_json::from_str::<FillConfig>(r#"{"method":"bilinear"}"#).is_err());
+    }
+
+    #[test]
+    fn inconsistent_frame_is_an_error() {
+        let mut f = frame(1, 3, &[1.0, N, 1.0], &[]);
+        f.mask.pop();
+        assert_eq!(
+            PaperFill.fill(&mut f),
+            Err(FillError::Shape {
+                field: "mask",
+                len: 2,
+                expected: 3
+            })
+        );
+    }
+}

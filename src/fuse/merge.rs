@@ -1,0 +1,735 @@
+//! Organized merge: several destaggered scans of a synchronised set become one H_total x W
+//! matrix in the vehicle frame, rows ordered by beam elevation, columns aligned by azimuth.
+//! The row map and column shifts are computed once; merging reuses the frame's buffers.
+
+use std::f64::consts::TAU;
+
+use nalgebra::{Isometry3, Vector3};
+
+use super::frame::{FusedFrame, FusedInput, NO_SOURCE, Verdict, mask};
+use super::sync::SyncedSet;
+use crate::scan::{Scan, SensorId};
+use crate::time::{ClockSource, Stamp, Timestamp};
+
+/// One sensor's geometry as the merge needs it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MergeSensor {
+    /// Expected `Scan::sensor` of this input (a mismatch means mis-wired streams).
+    pub sensor: SensorId,
+    pub width: usize,
+    /// Beam elevation of each row in the sensor frame, degrees.
+    pub beam_altitude_deg: Vec<f32>,
+    /// Sensor-frame azimuth of destaggered column c minus `360 (1 - c/W) + 180` degrees;
+    /// 0 takes the nominal convention. See [`destagger_azimuth_offset_deg`].
+    pub azimuth_offset_deg: f32,
+    pub vehicle_t_sensor: Isometry3<f64>,
+}
+
+impl MergeSensor {
+    pub fn new(
+        sensor: SensorId,
+        width: usize,
+        beam_altitude_deg: Vec<f32>,
+        vehicle_t_sensor: Isometry3<f64>,
+    ) -> Self {
+        Self {
+            sensor,
+            width,
+            beam_altitude_deg,
+            azimuth_offset_deg: 0.0,
+            vehicle_t_sensor,
+        }
+    }
+
+    /// Vehicle-frame elevation (degrees) of row `row`'s ray at the vehicle's forward direction.
+    pub fn vehicle_elevation_deg(&self, row: usize) -> Option<f64> {
+        let phi = f64::from(*self.beam_altitude_deg.get(row)?).to_radians();
+        let rot = self.vehicle_t_sensor.rotation;
+        let fwd = rot.inverse_transform_vector(&Vector3::x());
+        let az = fwd.y.atan2(fwd.x);
+        let ray = Vector3::new(phi.cos() * az.cos(), phi.cos() * az.sin(), phi.sin());
+        Some((rot * ray).z.clamp(-1.0, 1.0).asin().to_degrees())
+    }
+
+    /// Sensor yaw in the vehicle frame plus the azimuth offset, radians.
+    fn column_azimuth_shift_rad(&self) -> f64 {
+        let m = self.vehicle_t_sensor.rotation.to_rotation_matrix();
+        m[(1, 0)].atan2(m[(0, 0)]) + f64::from(self.azimuth_offset_deg).to_radians()
+    }
+}
+
+/// Mean offset (degrees) between the azimuth of a destaggered column and the nominal
+/// `360 (1 - c/W) + 180`, from metadata: per row `360 shift / W - beam_azimuth`
+/// (docs/ouster.md 6.1-6.2). Identical sensors share it; mixed models need it.
+pub fn destagger_azimuth_offset_deg(
+    pixel_shift_by_row: &[i32],
+    beam_azimuth_deg: &[f32],
+    width: usize,
+) -> Option<f32> {
+    if width == 0
+        || pixel_shift_by_row.len() != beam_azimuth_deg.len()
+        || beam_azimuth_deg.is_empty()
+    {
+        return None;
+    }
+    let sum: f64 = pixel_shift_by_row
+        .iter()
+        .zip(beam_azimuth_deg)
+        .map(|(&s, &a)| 360.0 * f64::from(s) / width as f64 - f64::from(a))
+        .sum();
+    Some((sum / beam_azimuth_deg.len() as f64) as f32)
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum MergeError {
+    #[error("organized merge needs at least one sensor")]
+    NoSensors,
+    #[error("organized merge supports at most 254 sensors, got {0}")]
+    TooManySensors(usize),
+    #[error("sensor {index}: width {width} differs from sensor 0's {expected}")]
+    WidthMismatch {
+        index: usize,
+        width: usize,
+        expected: usize,
+    },
+    #[error("sensor {index}: width and beam count must be positive")]
+    EmptyGeometry { index: usize },
+    #[error("sensor {index}: beam altitude of row {row} is not finite")]
+    BadAltitude { index: usize, row: usize },
+    #[error("set has {got} scans, merger has {expected} sensors")]
+    SetSize { got: usize, expected: usize },
+    #[error("set has no scan at all")]
+    EmptySet,
+    #[error("input {index}: scan of sensor {got}, configured sensor {expected}")]
+    SensorMismatch {
+        index: usize,
+        got: SensorId,
+        expected: SensorId,
+    },
+    #[error("input {index}: {field} has {len} elements, expected {expected}")]
+    ScanShape {
+        index: usize,
+        field: &'static str,
+        len: usize,
+        expected: usize,
+    },
+}
+
+/// Vehicle-from-sensor transform as a row-major 3x4 f32 matrix (rotation | translation).
+type Affine = [f32; 12];
+
+/// Merges a [`SyncedSet`] into a [`FusedFrame`]; built once per sensor configuration.
+#[derive(Clone, Debug)]
+pub struct OrganizedMerger {
+    sensors: Vec<MergeSensor>,
+    width: usize,
+    /// Output row -> (input index, row in that input's scan).
+    rows: Vec<(usize, usize)>,
+    /// Per input: output column c reads input column (c + shift) mod W.
+    col_shift: Vec<usize>,
+    affine: Vec<Affine>,
+}
+
+impl OrganizedMerger {
+    pub fn new(sensors: Vec<MergeSensor>) -> Result<Self, MergeError> {
+        let first = sensors.first().ok_or(MergeError::NoSensors)?;
+        if sensors.len() > usize::from(NO_SOURCE) {
+            return Err(MergeError::TooManySensors(sensors.len()));
+        }
+        let width = first.width;
+        // Elevations are compared at micro-degree resolution so that identical beams of
+        // identical sensors tie exactly despite rounding, and ties go by sensor index.
+        let mut keyed = Vec::new();
+        for (index, s) in sensors.iter().enumerate() {
+            if s.width != width {
+                return Err(MergeError::WidthMismatch {
+                    index,
+                    width: s.width,
+                    expected: width,
+                });
+            }
+            if s.width == 0 || s.beam_altitude_deg.is_empty() {
+                return Err(MergeError::EmptyGeometry { index });
+            }
+            for row in 0..s.beam_altitude_deg.len() {
+                let elev = s
+                    .vehicle_elevation_deg(row)
+                    .filter(|e| e.is_finite())
+                    .ok_or(MergeError::BadAltitude { index, row })?;
+                keyed.push(((elev * 1e6).round() as i64, index, row));
+            }
+        }
+        keyed.sort_by_key(|&(key, index, row)| (std::cmp::Reverse(key), index, row));
+        let rows = keyed.into_iter().map(|(_, i, r)| (i, r)).collect();
+        let col_shift = sensors
+            .iter()
+            .map(|s| {
+                let k = (s.column_azimuth_shift_rad() * width as f64 / TAU).round() as i64;
+                k.rem_euclid(width as i64) as usize
+            })
+            .collect();
+        let affine = sensors
+            .iter()
+            .map(|s| affine_of(&s.vehicle_t_sensor))
+            .collect();
+        Ok(Self {
+            sensors,
+            width,
+            rows,
+            col_shift,
+            affine,
+        })
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Rows of the fused frame (sum of all sensors' beams).
+    pub fn height(&self) -> usize {
+        self.rows.len()
+    }
+
+    pub fn sensors(&self) -> &[MergeSensor] {
+        &self.sensors
+    }
+
+    /// Output row -> (input index, row in that input's scan), top (highest elevation) first.
+    pub fn row_map(&self) -> &[(usize, usize)] {
+        &self.rows
+    }
+
+    /// Output column c of input `index` reads that input's column (c + shift) mod W.
+    pub fn column_shift(&self, index: usize) -> Option<usize> {
+        self.col_shift.get(index).copied()
+    }
+
+    /// A frame with this merger's shape, all pixels empty, ready for [`Self::merge_into`].
+    pub fn new_frame(&self) -> FusedFrame {
+        let n = self.height() * self.width;
+        FusedFrame {
+            seq: 0,
+            height: self.height(),
+            width: self.width,
+            stamp: Stamp::new(Timestamp::default(), 0, ClockSource::FreeRunning),
+            x: vec![f32::NAN; n],
+            y: vec![f32::NAN; n],
+            z: vec![f32::NAN; n],
+            range_m: vec![f32::NAN; n],
+            signal: vec![f32::NAN; n],
+            reflectivity: vec![f32::NAN; n],
+            near_ir: vec![f32::NAN; n],
+            t_rel_ns: vec![0; n],
+            source: vec![NO_SOURCE; n],
+            mask: vec![mask::EMPTY; n],
+            inputs: Vec::with_capacity(self.sensors.len()),
+            verdict: Verdict {
+                missing_sensors: Vec::with_capacity(self.sensors.len()),
+                pair_error_ns: 0,
+            },
+        }
+    }
+
+    /// Writes `set` into `out`, reusing its buffers (no allocation once `out` has this
+    /// merger's shape). On error `out` is left unchanged.
+    pub fn merge_into(&self, set: &SyncedSet, out: &mut FusedFrame) -> Result<(), MergeError> {
+        self.check(set)?;
+        let present = || set.scans.iter().flatten();
+        let (Some(first), Some(last)) = (
+            present().min_by_key(|s| s.stamp.t),
+            present().max_by_key(|s| s.stamp.t),
+        ) else {
+            return Err(MergeError::EmptySet);
+        };
+        let reference = first.stamp;
+        let n = self.height() * self.width;
+        out.seq = set.seq;
+        out.height = self.height();
+        out.width = self.width;
+        out.stamp = reference;
+        for v in [
+            &mut out.x,
+            &mut out.y,
+            &mut out.z,
+            &mut out.range_m,
+            &mut out.signal,
+            &mut out.reflectivity,
+            &mut out.near_ir,
+        ] {
+            v.resize(n, f32::NAN);
+        }
+        out.t_rel_ns.resize(n, 0);
+        out.source.resize(n, NO_SOURCE);
+        out.mask.resize(n, mask::EMPTY);
+        out.inputs.clear();
+        out.verdict.missing_sensors.clear();
+        out.verdict.pair_error_ns = last.stamp.t.diff_ns(reference.t);
+        for (cfg, scan) in self.sensors.iter().zip(&set.scans) {
+            out.inputs.push(FusedInput {
+                sensor: cfg.sensor,
+                frame_id: scan.as_ref().map(|s| s.frame_id),
+                stamp: scan.as_ref().map(|s| s.stamp),
+            });
+            if scan.is_none() {
+                out.verdict.missing_sensors.push(cfg.sensor);
+            }
+        }
+        let w = self.width;
+        for (out_row, &(index, src_row)) in self.rows.iter().enumerate() {
+            let o = out_row * w..(out_row + 1) * w;
+            let Some(scan) = &set.scans[index] else {
+                empty_row(out, o);
+                continue;
+            };
+            let dt = scan
+                .stamp
+                .t
+                .diff_ns(reference.t)
+                .clamp(0, i64::from(u32::MAX)) as u32;
+            let ctx = RowCtx {
+                affine: &self.affine[index],
+                dt,
+                source: index as u8,
+            };
+            let base = src_row * w;
+            let k = self.col_shift[index];
+            // Output column c reads input column (c + k) mod W: two contiguous spans.
+            merge_span(&ctx, scan, base + k..base + w, out, o.start);
+            merge_span(&ctx, scan, base..base + k, out, o.start + (w - k));
+        }
+        Ok(())
+    }
+
+    fn check(&self, set: &SyncedSet) -> Result<(), MergeError> {
+        if set.scans.len() != self.sensors.len() {
+            return Err(MergeError::SetSize {
+                got: set.scans.len(),
+                expected: self.sensors.len(),
+            });
+        }
+        for (index, (cfg, scan)) in self.sensors.iter().zip(&set.scans).enumerate() {
+            let Some(s) = scan else { continue };
+            if s.sensor != cfg.sensor {
+                return Err(MergeError::SensorMismatch {
+                    index,
+                    got: s.sensor,
+                    expected: cfg.sensor,
+                });
+            }
+            let expected = cfg.beam_altitude_deg.len() * self.width;
+            let lens = [
+                ("height", s.height, cfg.beam_altitude_deg.len()),
+                ("width", s.width, self.width),
+                ("range_mm", s.range_mm.len(), expected),
+                ("signal", s.signal.len(), expected),
+                ("reflectivity", s.reflectivity.len(), expected),
+                ("near_ir", s.near_ir.len(), expected),
+                ("x", s.x.len(), expected),
+                ("y", s.y.len(), expected),
+                ("z", s.z.len(), expected),
+                ("t_rel_ns", s.t_rel_ns.len(), expected),
+            ];
+            for (field, len, expected) in lens {
+                if len != expected {
+                    return Err(MergeError::ScanShape {
+                        index,
+                        field,
+                        len,
+                        expected,
+                    });
+                }
+            }
+        }
+        if set.scans.iter().all(Option::is_none) {
+            return Err(MergeError::EmptySet);
+        }
+        Ok(())
+    }
+}
+
+fn affine_of(iso: &Isometry3<f64>) -> Affine {
+    let r = iso.rotation.to_rotation_matrix();
+    let t = iso.translation.vector;
+    let mut a = [0.0f32; 12];
+    for i in 0..3 {
+        for j in 0..3 {
+            a[i * 4 + j] = r[(i, j)] as f32;
+        }
+        a[i * 4 + 3] = t[i] as f32;
+    }
+    a
+}
+
+struct RowCtx<'a> {
+    affine: &'a Affine,
+    dt: u32,
+    source: u8,
+}
+
+fn empty_row(out: &mut FusedFrame, o: std::ops::Range<usize>) {
+    for v in [
+        &mut out.x,
+        &mut out.y,
+        &mut out.z,
+        &mut out.range_m,
+        &mut out.signal,
+        &mut out.reflectivity,
+        &mut out.near_ir,
+    ] {
+        v[o.clone()].fill(f32::NAN);
+    }
+    out.t_rel_ns[o.clone()].fill(0);
+    out.source[o.clone()].fill(NO_SOURCE);
+    out.mask[o].fill(mask::EMPTY);
+}
+
+/// Copies input pixels `src` to output pixels starting at `dst`, transforming XYZ into the
+/// vehicle frame. Branch-free selects so the loop vectorises.
+fn merge_span(
+    ctx: &RowCtx<'_>,
+    scan: &Scan,
+    src: std::ops::Range<usize>,
+    out: &mut FusedFrame,
+    dst: usize,
+) {
+    let n = src.len();
+    let d = dst..dst + n;
+    let [m00, m01, m02, tx, m10, m11, m12, ty, m20, m21, m22, tz] = *ctx.affine;
+    let (sx, sy, sz) = (
+        &scan.x[src.clone()],
+        &scan.y[src.clone()],
+        &scan.z[src.clone()],
+    );
+    let range = &scan.range_mm[src.clone()];
+    let (ox, oy, oz) = (
+        &mut out.x[d.clone()],
+        &mut out.y[d.clone()],
+        &mut out.z[d.clone()],
+    );
+    let om = &mut out.mask[d.clone()];
+    for i in 0..n {
+        let (x, y, z) = (sx[i], sy[i], sz[i]);
+        let vx = m00 * x + m01 * y + m02 * z + tx;
+        let vy = m10 * x + m11 * y + m12 * z + ty;
+        let vz = m20 * x + m21 * y + m22 * z + tz;
+        // A return needs a range and a finite point; anything else is no return.
+        let valid = range[i] != 0 && (vx + vy + vz).is_finite();
+        ox[i] = if valid { vx } else { f32::NAN };
+        oy[i] = if valid { vy } else { f32::NAN };
+        oz[i] = if valid { vz } else { f32::NAN };
+        om[i] = if valid { mask::MEASURED } else { mask::EMPTY };
+    }
+    let om = &out.mask[d.clone()];
+    let or = &mut out.range_m[d.clone()];
+    for ((o, &r), &m) in or.iter_mut().zip(range).zip(om) {
+        *o = if m == mask::MEASURED {
+            r as f32 * 1e-3
+        } else {
+            f32::NAN
+        };
+    }
+    for (o, i) in [
+        (&mut out.signal, &scan.signal),
+        (&mut out.reflectivity, &scan.reflectivity),
+        (&mut out.near_ir, &scan.near_ir),
+    ] {
+        for ((o, &v), &m) in o[d.clone()].iter_mut().zip(&i[src.clone()]).zip(om) {
+            *o = if m == mask::MEASURED {
+                f32::from(v)
+            } else {
+                f32::NAN
+            };
+        }
+    }
+    for ((o, &t), &m) in out.t_rel_ns[d.clone()]
+        .iter_mut()
+        .zip(&scan.t_rel_ns[src])
+        .zip(om)
+    {
+        *o = if m == mask::MEASURED {
+            t.saturating_add(ctx.dt)
+        } else {
+            0
+        };
+    }
+    out.source[d].fill(ctx.source);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fuse::synthetic::{blank_scan, pixel_ray, set_return};
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    const W: usize = 8;
+    const P: i64 = 50_000_000;
+
+    fn iso(x: f64, y: f64, z: f64, roll: f64, pitch: f64, yaw: f64) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(x, y, z),
+            UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+        )
+    }
+
+    fn sensor(id: SensorId, alt: &[f32], pose: Isometry3<f64>) -> MergeSensor {
+        MergeSensor::new(id, W, alt.to_vec(), pose)
+    }
+
+    /// Every pixel a return at 10 m along its ray; signal encodes (sensor, row, col).
+    fn full_scan(cfg: &MergeSensor, t_ns: i64) -> Scan {
+        let stamp = Stamp::new(Timestamp::from_ns(t_ns), 100, ClockSource::Ptp);
+        let mut s = blank_scan(cfg.sensor, 7, stamp, W, cfg.beam_altitude_deg.clone(), P);
+        for row in 0..s.height {
+            for col in 0..W {
+                set_return(&mut s, row, col, 10.0, pixel_ray(cfg, row, col).unwrap());
+                s.signal[row * W + col] = cfg.sensor * 1000 + (row * 100 + col) as u16;
+            }
+        }
+        s
+    }
+
+    fn set_of(scans: Vec<Option<Scan>>) -> SyncedSet {
+        let present = || scans.iter().flatten().map(|s| s.stamp.t);
+        let (lo, hi) = (present().min().unwrap(), present().max().unwrap());
+        SyncedSet {
+            seq: 42,
+            pair_error_ns: hi.diff_ns(lo),
+            reference: lo,
+            scans,
+        }
+    }
+
+    #[test]
+    fn identical_sensors_interleave_rows() {
+        let alt = [10.0, 0.0, -10.0];
+        let m = OrganizedMerger::new(vec![
+            sensor(0, &alt, iso(0.0, 0.5, 2.0, 0.0, 0.0, 0.0)),
+            sensor(1, &alt, iso(0.0, -0.5, 2.0, 0.0, 0.0, 0.3)),
+        ])
+        .unwrap();
+        assert_eq!(
+            m.row_map(),
+            &[(0, 0), (1, 0), (0, 1), (1, 1), (0, 2), (1, 2)]
+        );
+        assert_eq!((m.height(), m.width()), (6, W));
+    }
+
+    #[test]
+    fn rows_follow_vehicle_elevation_after_pitch() {
+        // Sensor 1 pitched nose-down by 5 deg: its beams drop by 5 deg at the forward
+        // direction (a positive rotation about +y turns +x towards -z).
+        let m = OrganizedMerger::new(vec![
+            sensor(0, &[10.0, 0.0, -10.0], iso(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
+            sensor(
+                1,
+                &[7.0, -3.0],
+                iso(0.0, 0.0, 0.0, 0.0, 5f64.to_radians(), 0.0),
+            ),
+        ])
+        .unwrap();
+        let e = m.sensors()[1].vehicle_elevation_deg(0).unwrap();
+        assert!((e - 2.0).abs() < 1e-9, "{e}");
+        // Vehicle elevations: 10, 2, 0, -8, -10.
+        assert_eq!(m.row_map(), &[(0, 0), (1, 0), (0, 1), (1, 1), (0, 2)]);
+    }
+
+    #[test]
+    fn positive_yaw_shifts_columns_down_pixel_by_pixel() {
+        // Yawed +90 deg (facing vehicle +y, left): its forward column W/2 must land in
+        // output column W/4, where the vehicle-frame azimuth is +90 deg.
+        let cfg = [
+            sensor(0, &[0.0], iso(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
+            sensor(
+                1,
+                &[-1.0],
+                iso(0.0, 0.0, 0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            ),
+        ];
+        let m = OrganizedMerger::new(cfg.to_vec()).unwrap();
+        assert_eq!(m.column_shift(0), Some(0));
+        assert_eq!(m.column_shift(1), Some(W / 4));
+        let set = set_of(vec![
+            Some(full_scan(&cfg[0], 0)),
+            Some(full_scan(&cfg[1], 0)),
+        ]);
+        let mut out = m.new_frame();
+        m.merge_into(&set, &mut out).unwrap();
+        for c in 0..W {
+            assert_eq!(out.signal[c], c as f32);
+            assert_eq!(out.signal[W + c], (1000 + (c + W / 4) % W) as f32);
+        }
+        assert_eq!(out.signal[W + W / 4], (1000 + W / 2) as f32);
+        // Every output pixel points where its column says, in the vehicle frame.
+        for r in 0..2 {
+            for c in 0..W {
+                let i = r * W + c;
+                let az = f64::from(out.y[i]).atan2(f64::from(out.x[i]));
+                let want = TAU * (1.0 - c as f64 / W as f64) + std::f64::consts::PI;
+                let d = (az - want).rem_euclid(TAU);
+                assert!(d.min(TAU - d) < 1e-5, "row {r} col {c}: {az} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn channels_frame_times_and_vehicle_transform() {
+        let cfg = [
+            sensor(3, &[0.0], iso(1.0, 2.0, 3.0, 0.0, 0.0, 0.0)),
+            sensor(
+                5,
+                &[-1.0],
+                iso(0.0, 0.0, 1.0, 0.0, 0.0, std::f64::consts::PI),
+            ),
+        ];
+        let m = OrganizedMerger::new(cfg.to_vec()).unwrap();
+        let mut a = full_scan(&cfg[0], 1_000_000);
+        let b = full_scan(&cfg[1], 1_004_000);
+        crate::fuse::synthetic::clear_return(&mut a, 0, 2);
+        let set = set_of(vec![Some(a.clone()), Some(b.clone())]);
+        let mut out = m.new_frame();
+        m.merge_into(&set, &mut out).unwrap();
+        assert_eq!(out.seq, 42);
+        assert_eq!(out.stamp, a.stamp);
+        assert_eq!(out.verdict.pair_error_ns, 4_000);
+        assert!(out.verdict.is_complete());
+        assert_eq!(out.inputs[1].sensor, 5);
+        assert_eq!(out.inputs[1].frame_id, Some(7));
+        for c in 0..W {
+            let i = c;
+            if c == 2 {
+                assert_eq!(out.mask[i], mask::EMPTY);
+                assert!(out.x[i].is_nan() && out.range_m[i].is_nan() && out.signal[i].is_nan());
+                assert_eq!(out.t_rel_ns[i], 0);
+            } else {
+                assert_eq!(out.mask[i], mask::MEASURED);
+                assert!((out.x[i] - (a.x[c] + 1.0)).abs() < 1e-5);
+                assert!((out.y[i] - (a.y[c] + 2.0)).abs() < 1e-5);
+                assert!((out.z[i] - (a.z[c] + 3.0)).abs() < 1e-5);
+                assert_eq!(out.range_m[i], 10.0);
+                assert_eq!(out.reflectivity[i], f32::from(a.reflectivity[c]));
+                assert_eq!(out.near_ir[i], f32::from(a.near_ir[c]));
+                assert_eq!(out.t_rel_ns[i], a.t_rel_ns[c]);
+            }
+            assert_eq!(out.source[i], 0);
+            // Sensor b (yaw 180 deg, shift W/2), 4 us later than the reference.
+            let j = W + c;
+            let src = (c + W / 2) % W;
+            assert_eq!(out.source[j], 1);
+            assert!((out.x[j] + b.x[src]).abs() < 1e-5);
+            assert!((out.y[j] + b.y[src]).abs() < 1e-5);
+            assert!((out.z[j] - (b.z[src] + 1.0)).abs() < 1e-5);
+            assert_eq!(out.t_rel_ns[j], b.t_rel_ns[src] + 4_000);
+        }
+    }
+
+    #[test]
+    fn missing_sensor_rows_are_empty_and_listed() {
+        let alt = [1.0, -1.0];
+        let cfg = [
+            sensor(0, &alt, Isometry3::identity()),
+            sensor(9, &alt, Isometry3::identity()),
+        ];
+        let m = OrganizedMerger::new(cfg.to_vec()).unwrap();
+        let mut out = m.new_frame();
+        let full = set_of(vec![
+            Some(full_scan(&cfg[0], 0)),
+            Some(full_scan(&cfg[1], 0)),
+        ]);
+        m.merge_into(&full, &mut out).unwrap();
+        let part = set_of(vec![Some(full_scan(&cfg[0], 0)), None]);
+        m.merge_into(&part, &mut out).unwrap();
+        assert_eq!(out.verdict.missing_sensors, vec![9]);
+        assert_eq!(out.inputs[1].frame_id, None);
+        assert_eq!(out.inputs[1].stamp, None);
+        for (r, &(index, _)) in m.row_map().iter().enumerate() {
+            for i in r * W..(r + 1) * W {
+                if index == 1 {
+                    assert_eq!((out.mask[i], out.source[i]), (mask::EMPTY, NO_SOURCE));
+                    assert!(out.x[i].is_nan() && out.range_m[i].is_nan());
+                } else {
+                    assert_eq!((out.mask[i], out.source[i]), (mask::MEASURED, 0));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn merging_again_reuses_buffers() {
+        let cfg = [sensor(0, &[0.0, 1.0], Isometry3::identity())];
+        let m = OrganizedMerger::new(cfg.to_vec()).unwrap();
+        let set = set_of(vec![Some(full_scan(&cfg[0], 0))]);
+        let mut out = m.new_frame();
+        m.merge_into(&set, &mut out).unwrap();
+        let ptrs = (out.x.as_ptr(), out.mask.as_ptr(), out.inputs.as_ptr());
+        m.merge_into(&set, &mut out).unwrap();
+        assert_eq!(
+            ptrs,
+            (out.x.as_ptr(), out.mask.as_ptr(), out.inputs.as_ptr())
+        );
+    }
+
+    #[test]
+    fn bad_configuration_and_inputs_are_errors() {
+        let a = sensor(0, &[0.0], Isometry3::identity());
+        let mut b = sensor(1, &[0.0], Isometry3::identity());
+        b.width = W * 2;
+        assert_eq!(
+            OrganizedMerger::new(vec![a.clone(), b]).unwrap_err(),
+            MergeError::WidthMismatch {
+                index: 1,
+                width: 2 * W,
+                expected: W
+            }
+        );
+        assert_eq!(
+            OrganizedMerger::new(vec![]).unwrap_err(),
+            MergeError::NoSensors
+        );
+        let mut nan = a.clone();
+        nan.beam_altitude_deg[0] = f32::NAN;
+        assert!(matches!(
+            OrganizedMerger::new(vec![nan]),
+            Err(MergeError::BadAltitude { index: 0, row: 0 })
+        ));
+
+        let m = OrganizedMerger::new(vec![a.clone()]).unwrap();
+        let mut out = m.new_frame();
+        let good = full_scan(&a, 0);
+        let two = set_of(vec![Some(good.clone()), Some(good.clone())]);
+        assert_eq!(
+            m.merge_into(&two, &mut out),
+            Err(MergeError::SetSize {
+                got: 2,
+                expected: 1
+            })
+        );
+        let mut short = good.clone();
+        short.near_ir.pop();
+        assert_eq!(
+            m.merge_into(&set_of(vec![Some(short)]), &mut out),
+            Err(MergeError::ScanShape {
+                index: 0,
+                field: "near_ir",
+                len: W - 1,
+                expected: W
+            })
+        );
+        let mut other = good.clone();
+        other.sensor = 4;
+        assert!(matches!(
+            m.merge_into(&set_of(vec![Some(other)]), &mut out),
+            Err(MergeError::SensorMismatch { got: 4, .. })
+        ));
+        let mut empty = set_of(vec![Some(good)]);
+        empty.scans[0] = None;
+        assert_eq!(m.merge_into(&empty, &mut out), Err(MergeError::EmptySet));
+    }
+
+    #[test]
+    fn azimuth_offset_from_metadata() {
+        // OS1-32-G rows 0 and 8: shifts 0 and 24, beam azimuths -4.22 and 4.27 deg.
+        let d = destagger_azimuth_offset_deg(&[0, 24], &[-4.22, 4.27], 1024).unwrap();
+        assert!((d - (4.22 + 360.0 * 24.0 / 1024.0 - 4.27) / 2.0).abs() < 1e-5);
+        assert_eq!(destagger_azimuth_offset_deg(&[0], &[], 1024), None);
+    }
+}
