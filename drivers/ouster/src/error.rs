@@ -80,12 +80,3 @@ pub enum EmitError {
         columns: u32,
     },
 }
-
-/// Slices handed to an image routine (XYZ, destagger) whose lengths do not match.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Error)]
-#[error("{what} has {actual} elements, expected {expected}")]
-pub struct LengthError {
-    pub what: &'static str,
-    pub expected: usize,
-    pub actual: usize,
-}

@@ -278,6 +278,19 @@ impl PacketFormat {
         })
     }
 
+    /// Same as the field; for callers that prefer accessors.
+    pub fn columns_per_packet(&self) -> usize {
+        self.columns_per_packet
+    }
+
+    pub fn pixels_per_column(&self) -> usize {
+        self.pixels_per_column
+    }
+
+    pub fn columns_per_frame(&self) -> usize {
+        self.columns_per_frame
+    }
+
     pub fn lidar_packet_size(&self) -> usize {
         self.packet_size
     }

@@ -122,6 +122,12 @@ impl ImuFormat {
     }
 }
 
+impl From<&SensorInfo> for ImuFormat {
+    fn from(info: &SensorInfo) -> ImuFormat {
+        ImuFormat::from_info(info)
+    }
+}
+
 /// One IMU measurement in SI units, IMU frame (`imu_to_sensor_transform` maps to sensor).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ImuSample {
@@ -167,7 +173,12 @@ fn f32_at(buf: &[u8], at: usize) -> f64 {
 
 impl<'a> ImuPacket<'a> {
     /// Checks the size, then (profile) that `packet_type` is 2.
-    pub fn new_checked(buf: &'a [u8], fmt: ImuFormat) -> Result<ImuPacket<'a>, PacketError> {
+    /// `fmt` is an `ImuFormat` or the `&SensorInfo` it comes from.
+    pub fn new_checked(
+        buf: &'a [u8],
+        fmt: impl Into<ImuFormat>,
+    ) -> Result<ImuPacket<'a>, PacketError> {
+        let fmt = fmt.into();
         if buf.len() != fmt.packet_size() {
             return Err(PacketError::Size {
                 expected: fmt.packet_size(),

@@ -1,17 +1,58 @@
-//! twinfuse-ouster: sans-IO decoder for Ouster OS-series lidar and IMU packets.
+//! twinfuse-ouster: sans-IO decoder for Ouster OS-series lidar and IMU packets. No sockets,
+//! files, clocks or async runtime: bytes in, typed values out; the daemon's ingest layer owns
+//! the I/O and passes each datagram in.
 //!
-//! Layers (so far): `metadata` (JSON -> `SensorInfo`, and back), `format` (one table of field
-//! offsets, `PacketFormat`), `packet` (zero-copy `LidarPacket` view, CRC), `emit` (the
-//! inverse, for the simulator), `imu` (IMU packets in SI units).
-pub mod emit;
+//! # Layers
+//!
+//! 1. [`metadata`]: sensor metadata JSON (flat FW <= 2.3, nested FW >= 2.4, reduced) ->
+//!    [`SensorInfo`]; [`SensorInfo::to_json`] writes the nested form back;
+//!    [`SensorInfo::os1`] builds one in code (simulator).
+//! 2. [`format`](mod@format): [`PacketFormat::new`] turns the metadata into ONE table of field offsets,
+//!    widths, masks and shifts (header, column, pixel, footer) for every profile.
+//! 3. [`packet`]: [`LidarPacket`], a zero-copy, length-checked view with one accessor per
+//!    field and the CRC-64/XZ check; [`identify`] reads the serial to demultiplex sensors that
+//!    share a port. `emit` is the inverse: [`PacketFormat::emit_lidar`] from
+//!    [`HeaderRepr`]/[`ColumnRepr`]/[`PixelRepr`].
+//! 4. [`imu`]: [`ImuPacket`] (LEGACY and ACCEL32_GYRO32_NMEA) -> [`ImuSample`] in m/s^2, rad/s.
+//! 5. [`assembler`]: [`FrameAssembler`] collects packets into [`LidarFrame`]s ([`frame`]) (staggered,
+//!    structure of arrays, row-major), counting every loss in [`AssemblerStats`].
+//! 6. [`xyz`] and [`destagger`](mod@destagger): [`XyzLut`] turns a range image into sensor-frame
+//!    points; [`destagger()`]/[`stagger`] move between staggered and azimuth-aligned images.
+//!
+//! # Call order
+//!
+//! ```text
+//! let info = SensorInfo::from_json(&metadata_text)?;
+//! let mut asm = FrameAssembler::new(&info)?;          // once per sensor
+//! let lut = XyzLut::new(&info);                       // once per sensor
+//! for datagram in lidar_port {                        // ingest's loop
+//!     if let Err(e) = asm.push(&datagram) { /* counted in asm.stats(); log e */ }
+//!     while let Some(frame) = asm.pop_frame() {
+//!         lut.compute(&frame.range_mm, &mut x, &mut y, &mut z);   // reused buffers
+//!         destagger(&info.format.pixel_shift_by_row, frame.width, &frame.range_mm, &mut img);
+//!         asm.recycle(frame);                         // give the buffers back
+//!     }
+//! }
+//! let last = asm.flush();                             // end of stream
+//! ```
+
+pub mod assembler;
+mod decode;
+pub mod destagger;
+mod emit;
 pub mod error;
 pub mod format;
+pub mod frame;
 pub mod imu;
 pub mod metadata;
 pub mod packet;
+pub mod xyz;
 
-pub use error::{EmitError, FormatError, LengthError, PacketError};
+pub use assembler::{AssemblerStats, FrameAssembler};
+pub use destagger::{destagger, stagger};
+pub use error::{EmitError, FormatError, PacketError};
 pub use format::{ColumnLayout, Field, Footer, HeaderLayout, PacketFormat, PixelLayout};
+pub use frame::LidarFrame;
 pub use imu::{ImuFormat, ImuPacket, ImuSample};
 pub use metadata::{
     DataFormat, HeaderType, ImuProfile, LidarMode, LidarProfile, MetadataError, SensorInfo,
@@ -20,3 +61,4 @@ pub use metadata::{
 pub use packet::{
     Column, ColumnRepr, CrcStatus, HeaderRepr, LidarPacket, PacketIdentity, PixelRepr, identify,
 };
+pub use xyz::XyzLut;

@@ -229,6 +229,21 @@ impl<'f, T: AsRef<[u8]>> LidarPacket<'f, T> {
         })
     }
 
+    /// Timestamp of column `index`, ns (0 past the last column).
+    pub fn column_timestamp(&self, index: usize) -> u64 {
+        self.column(index).map_or(0, |c| c.timestamp())
+    }
+
+    /// measurement_id (column index in the frame) of column `index`.
+    pub fn column_measurement_id(&self, index: usize) -> u16 {
+        self.column(index).map_or(0, |c| c.measurement_id())
+    }
+
+    /// Status bit 0 of column `index` (false past the last column).
+    pub fn column_valid(&self, index: usize) -> bool {
+        self.column(index).is_some_and(|c| c.valid())
+    }
+
     pub fn columns(&self) -> impl Iterator<Item = Column<'_>> + '_ {
         (0..self.fmt.columns_per_packet).filter_map(move |i| self.column(i))
     }

@@ -1,0 +1,173 @@
+//! Range image -> Cartesian points in the sensor frame (ouster.md section 6.1, the SDK's
+//! `make_xyz_lut`), on the staggered image, f32, metres, NaN where there is no return.
+//!
+//! The per-pixel direction `d(u, v)` and offset `o(u, v)` of the SDK lookup table are stored
+//! factored into row terms and column terms (exact by the angle-addition identity): with
+//! `c = cos(theta_e(v))`, `s = sin(theta_e(v))` and the row's beam angles,
+//! `R d = c * p_u + s * q_u + z_u` and `R (r d + o) + t = (r - n) * R d + k_v`.
+//! That is 6 floats per row and 5 per column instead of 6 per pixel: the tables stay in L1
+//! and `compute` streams only the range in and x/y/z out, which is what makes it fast.
+
+use std::f64::consts::TAU;
+
+use crate::metadata::SensorInfo;
+
+const MM_TO_M: f64 = 0.001;
+
+/// Precomputed geometry of one sensor; `compute` turns ranges into points.
+#[derive(Clone, Debug, PartialEq)]
+pub struct XyzLut {
+    width: usize,
+    height: usize,
+    /// (r - n) in metres = r_mm * 0.001 - n_m.
+    n_m: f32,
+    /// Per row, per sensor axis: coefficient of cos(theta_e), of sin(theta_e), constant.
+    row_c: Vec<[f32; 3]>,
+    row_s: Vec<[f32; 3]>,
+    row_z: Vec<[f32; 3]>,
+    /// Per column: cos(theta_e), sin(theta_e).
+    col_cos: Vec<f32>,
+    col_sin: Vec<f32>,
+    /// Per column, per axis: offset of the beam origin in the sensor frame, metres.
+    col_off: [Vec<f32>; 3],
+}
+
+impl XyzLut {
+    /// Builds the tables from beam angles, `beam_to_lidar_transform` (or the beam origin
+    /// offset it defaults to) and `lidar_to_sensor_transform`. Missing angles count as 0.
+    pub fn new(info: &SensorInfo) -> XyzLut {
+        let h = info.format.pixels_per_column;
+        let w = info.format.columns_per_frame.max(1);
+        let b2l = &info.beam_to_lidar_transform;
+        let bx = b2l[3];
+        let bz = b2l[11];
+        let n = if bz != 0.0 { bx.hypot(bz) } else { bx };
+        let l2s = &info.lidar_to_sensor_transform;
+        let r = |k: usize, j: usize| l2s[4 * k + j];
+        let t = [l2s[3], l2s[7], l2s[11]];
+
+        let mut row_c = Vec::with_capacity(h);
+        let mut row_s = Vec::with_capacity(h);
+        let mut row_z = Vec::with_capacity(h);
+        for u in 0..h {
+            let az = info.beam_azimuth_angles.get(u).copied().unwrap_or(0.0);
+            let alt = info.beam_altitude_angles.get(u).copied().unwrap_or(0.0);
+            let theta_a = -TAU * az / 360.0;
+            let phi = TAU * alt / 360.0;
+            // d = (c A - s B, s A + c B, Z) in the lidar frame.
+            let a = theta_a.cos() * phi.cos();
+            let b = theta_a.sin() * phi.cos();
+            let z = phi.sin();
+            row_c.push(std::array::from_fn(|k| (r(k, 0) * a + r(k, 1) * b) as f32));
+            row_s.push(std::array::from_fn(|k| (r(k, 1) * a - r(k, 0) * b) as f32));
+            row_z.push(std::array::from_fn(|k| (r(k, 2) * z) as f32));
+        }
+
+        let mut col_cos = Vec::with_capacity(w);
+        let mut col_sin = Vec::with_capacity(w);
+        let mut col_off: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::with_capacity(w));
+        for v in 0..w {
+            let theta_e = TAU * (1.0 - v as f64 / w as f64);
+            let (s, c) = theta_e.sin_cos();
+            col_cos.push(c as f32);
+            col_sin.push(s as f32);
+            // R (bx c, bx s, bz) + t, in metres.
+            for (k, off) in col_off.iter_mut().enumerate() {
+                let o = r(k, 0) * bx * c + r(k, 1) * bx * s + r(k, 2) * bz + t[k];
+                off.push((o * MM_TO_M) as f32);
+            }
+        }
+
+        XyzLut {
+            width: w,
+            height: h,
+            n_m: (n * MM_TO_M) as f32,
+            row_c,
+            row_s,
+            row_z,
+            col_cos,
+            col_sin,
+            col_off,
+        }
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Unit ray of pixel (row, staggered col) in the sensor frame (the SDK's direction
+    /// rotated by lidar_to_sensor).
+    pub fn direction(&self, row: usize, col: usize) -> Option<[f32; 3]> {
+        let (c, s) = (*self.col_cos.get(col)?, *self.col_sin.get(col)?);
+        let (pc, ps, pz) = (self.row_c.get(row)?, self.row_s[row], self.row_z[row]);
+        Some(std::array::from_fn(|k| c * pc[k] + s * ps[k] + pz[k]))
+    }
+
+    /// Sensor-frame point, metres, of a range of 0 along the ray (`offset` of the SDK LUT,
+    /// rotated and translated): point = range_m * direction + offset.
+    pub fn offset(&self, row: usize, col: usize) -> Option<[f32; 3]> {
+        let d = self.direction(row, col)?;
+        Some(std::array::from_fn(|k| {
+            self.col_off[k][col] - self.n_m * d[k]
+        }))
+    }
+
+    /// Points of a staggered, row-major range image (index row * W + col), in metres in the
+    /// sensor frame; NaN where range == 0. Works for either return (range or range2).
+    /// Only whole rows present in all four slices (and in the table) are written.
+    pub fn compute(&self, range_mm: &[u32], x: &mut [f32], y: &mut [f32], z: &mut [f32]) {
+        let w = self.width;
+        let rows = range_mm.len().min(x.len()).min(y.len()).min(z.len()) / w;
+        let rows = rows.min(self.height);
+        let n_m = self.n_m;
+        let rows_iter = range_mm
+            .chunks_exact(w)
+            .zip(x.chunks_exact_mut(w))
+            .zip(y.chunks_exact_mut(w))
+            .zip(z.chunks_exact_mut(w))
+            .take(rows)
+            .enumerate();
+        for (u, (((rr, xr), yr), zr)) in rows_iter {
+            let (pc, ps, pz) = (self.row_c[u], self.row_s[u], self.row_z[u]);
+            compute_row(
+                rr,
+                [xr, yr, zr],
+                (&self.col_cos[..w], &self.col_sin[..w]),
+                [
+                    &self.col_off[0][..w],
+                    &self.col_off[1][..w],
+                    &self.col_off[2][..w],
+                ],
+                (pc, ps, pz),
+                n_m,
+            );
+        }
+    }
+}
+
+/// One image row: three passes (one per axis) so each loop body is a handful of
+/// multiply-adds and a select over equal-length slices, which the compiler vectorises.
+#[inline]
+fn compute_row(
+    range: &[u32],
+    out: [&mut [f32]; 3],
+    (cos, sin): (&[f32], &[f32]),
+    off: [&[f32]; 3],
+    (pc, ps, pz): ([f32; 3], [f32; 3], [f32; 3]),
+    n_m: f32,
+) {
+    const MM: f32 = 0.001;
+    for (k, o) in out.into_iter().enumerate() {
+        let (a, b, c0) = (pc[k], ps[k], pz[k]);
+        let off = off[k];
+        for ((((dst, &r), &c), &s), &ok) in o.iter_mut().zip(range).zip(cos).zip(sin).zip(off) {
+            let d = c * a + s * b + c0;
+            let p = (r as f32 * MM - n_m) * d + ok;
+            *dst = if r == 0 { f32::NAN } else { p };
+        }
+    }
+}
