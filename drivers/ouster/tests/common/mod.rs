@@ -1,8 +1,10 @@
 //! Shared-data helpers for the integration tests: locate `TWINFUSE_SHARED_DATA/ouster/<file>`,
 //! skip (return None, with a message) when the variable is unset, fail when a file is missing;
-//! and strip Ethernet/IPv4/UDP headers from unfragmented pcap records.
+//! and strip Ethernet/IPv4/UDP headers from pcap records, joining in-order IPv4 fragments
+//! (enough for the same_ports captures; the daemon's ingest has the real reassembler).
 #![allow(dead_code)]
 
+use std::collections::HashMap;
 use std::path::PathBuf;
 
 use pcap_file::pcap::PcapReader;
@@ -34,44 +36,58 @@ pub struct Datagram {
     pub payload: Vec<u8>,
 }
 
-/// All UDP datagrams of an unfragmented IPv4 capture (Ethernet link type), in file order.
-/// Panics on fragments: those captures are another component's job (IP reassembly).
+/// Bytes so far, which of them arrived, and the total length once the last fragment came.
+type Partial = (Vec<u8>, Vec<bool>, Option<usize>);
+
+/// All UDP datagrams of an Ethernet/IPv4 capture, in completion order. Fragments are joined
+/// per (source, IP id) once the last one arrives and the pieces cover the datagram.
 pub fn udp_datagrams(path: &PathBuf) -> Vec<Datagram> {
     let file = std::fs::File::open(path).unwrap();
     let mut reader = PcapReader::new(file).unwrap();
     let mut out = Vec::new();
+    let mut partial: HashMap<([u8; 4], u16), Partial> = HashMap::new();
     while let Some(pkt) = reader.next_packet() {
         let pkt = pkt.unwrap();
         let d = &pkt.data;
-        if d.len() < 14 {
+        if d.len() < 34 || d[12..14] != [0x08, 0x00] {
             continue;
         }
-        let mut off = 12;
-        let mut ethertype = u16::from_be_bytes([d[off], d[off + 1]]);
-        off += 2;
-        if ethertype == 0x8100 {
-            ethertype = u16::from_be_bytes([d[off + 2], d[off + 3]]);
-            off += 4;
-        }
-        if ethertype != 0x0800 {
-            continue;
-        }
-        let ip = &d[off..];
+        let ip = &d[14..];
         let ihl = usize::from(ip[0] & 0x0F) * 4;
         if ip[9] != 17 {
             continue;
         }
-        let flags_frag = u16::from_be_bytes([ip[6], ip[7]]);
-        assert!(
-            flags_frag & 0x3FFF == 0,
-            "{}: IPv4 fragment; use a reassembling reader",
-            path.display()
-        );
         let total = usize::from(u16::from_be_bytes([ip[2], ip[3]]));
-        let udp = &ip[ihl..total];
+        let body = &ip[ihl..total];
+        let src = [ip[12], ip[13], ip[14], ip[15]];
+        let flags_frag = u16::from_be_bytes([ip[6], ip[7]]);
+        let more = flags_frag & 0x2000 != 0;
+        let frag_off = usize::from(flags_frag & 0x1FFF) * 8;
+        let udp: Vec<u8> = if !more && frag_off == 0 {
+            body.to_vec()
+        } else {
+            let id = u16::from_be_bytes([ip[4], ip[5]]);
+            let entry = partial.entry((src, id)).or_default();
+            let end = frag_off + body.len();
+            if entry.0.len() < end {
+                entry.0.resize(end, 0);
+                entry.1.resize(end, false);
+            }
+            entry.0[frag_off..end].copy_from_slice(body);
+            entry.1[frag_off..end].fill(true);
+            if !more {
+                entry.2 = Some(end);
+            }
+            match entry.2 {
+                Some(len) if entry.1.len() == len && entry.1.iter().all(|b| *b) => {
+                    partial.remove(&(src, id)).unwrap().0
+                }
+                _ => continue,
+            }
+        };
         let dst_port = u16::from_be_bytes([udp[2], udp[3]]);
         out.push(Datagram {
-            src: [ip[12], ip[13], ip[14], ip[15]],
+            src,
             dst_port,
             payload: udp[8..].to_vec(),
         });
