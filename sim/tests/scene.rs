@@ -269,3 +269,55 @@ fn street_is_deterministic_and_enclosed() {
     let h = a.cast(v(0.0, 1.75, 1.9), v(1.0, 0.0, 0.0), 0.0);
     assert!(h.is_none_or(|h| h.range_m > 30.0), "{h:?}");
 }
+
+#[test]
+fn grid_broad_phase_agrees_with_exhaustive_cast() {
+    use rand::{Rng, SeedableRng, rngs::StdRng};
+    let s = Scene::street();
+    let mut rng = StdRng::seed_from_u64(7);
+    let mut hits = 0;
+    for i in 0..200_000 {
+        let t = rng.random_range(0.0..15.0);
+        let snap = s.snapshot(t);
+        // Origins along the street (some outside the grid, some high up), all directions.
+        let o = v(
+            rng.random_range(-60.0..170.0),
+            rng.random_range(-12.0..12.0),
+            rng.random_range(0.2..25.0),
+        );
+        let d = v(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        if d.norm() < 1e-3 {
+            continue;
+        }
+        // Every 10th ray exactly axis-parallel in xy or vertical, to hit the special cases.
+        let d = match i % 30 {
+            0 => v(d.x, 0.0, d.z),
+            10 => v(0.0, d.y, d.z),
+            20 => v(0.0, 0.0, d.z),
+            _ => d,
+        };
+        if d.norm() < 1e-3 {
+            continue;
+        }
+        let ray = Ray::new(o, d.normalize());
+        let t_max = if i % 2 == 0 { f64::INFINITY } else { 120.0 };
+        let a = s.cast_in(&snap, &ray, t_max);
+        let b = s.cast_exhaustive(&snap, &ray, t_max);
+        match (a, b) {
+            (Some(a), Some(b)) => {
+                hits += 1;
+                assert!(
+                    (a.range_m - b.range_m).abs() < 1e-9,
+                    "ray {i} {ray:?}: {a:?} vs {b:?}"
+                );
+            }
+            (None, None) => {}
+            _ => panic!("ray {i} {ray:?}: {a:?} vs {b:?}"),
+        }
+    }
+    assert!(hits > 100_000, "{hits}");
+}

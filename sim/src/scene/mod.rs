@@ -1,6 +1,7 @@
 //! The simulated world: an infinite ground plane plus static and moving analytic
 //! primitives, each with a reflectivity, cast exactly by rays at a given true time.
 
+mod grid;
 mod motion;
 mod shapes;
 mod street;
@@ -9,6 +10,7 @@ pub use motion::{MovingBox, Path, PlanarPose, Waypoint};
 pub use shapes::{Bound, BoxShape, Cylinder, Ray};
 pub use street::{BUILDING_LINE, EGO_LANE_Y};
 
+use grid::Grid;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use shapes::RayPrep;
@@ -45,6 +47,29 @@ pub enum Shape {
 }
 
 impl Shape {
+    /// Axis-aligned rectangle `[xmin, ymin, xmax, ymax]` enclosing the footprint.
+    pub fn footprint(&self) -> [f64; 4] {
+        match self {
+            Shape::Box(b) => {
+                let (s, c) = b.yaw_rad.sin_cos();
+                let ex = (c * b.half[0]).abs() + (s * b.half[1]).abs();
+                let ey = (s * b.half[0]).abs() + (c * b.half[1]).abs();
+                [
+                    b.center[0] - ex,
+                    b.center[1] - ey,
+                    b.center[0] + ex,
+                    b.center[1] + ey,
+                ]
+            }
+            Shape::Cylinder(c) => [
+                c.center[0] - c.radius,
+                c.center[1] - c.radius,
+                c.center[0] + c.radius,
+                c.center[1] + c.radius,
+            ],
+        }
+    }
+
     pub fn bound(&self) -> Bound {
         match self {
             Shape::Box(b) => b.bound(),
@@ -127,6 +152,7 @@ pub struct Scene {
     statics: Vec<StaticObject>,
     movers: Vec<MovingObject>,
     prepared: Vec<Prepared>,
+    grid: Grid,
 }
 
 /// Id of the ground plane in every scene.
@@ -143,6 +169,7 @@ impl Scene {
             statics: Vec::new(),
             movers: Vec::new(),
             prepared: Vec::new(),
+            grid: Grid::default(),
         }
     }
 
@@ -160,6 +187,10 @@ impl Scene {
             shape,
         });
         self.prepared.push(Prepared::new(shape, id, reflectivity));
+        // Scenes are small and built once, so rebuilding the grid per insert is cheap.
+        let rects: Vec<[f64; 4]> = self.statics.iter().map(|o| o.shape.footprint()).collect();
+        let bounds: Vec<Bound> = self.prepared.iter().map(|p| p.bound).collect();
+        self.grid = Grid::build(&rects, &bounds);
         id
     }
 
@@ -205,6 +236,24 @@ impl Scene {
             .or_else(|| self.movers.iter().find(|o| o.id == id).map(|o| o.class))
     }
 
+    /// Distance from world point `p` to the surface of object `id` at true time `t_s`
+    /// (`None` for unknown ids): how tests check that a decoded point lies on what it hit.
+    pub fn surface_distance(&self, id: u32, p: &Vector3<f64>, t_s: f64) -> Option<f64> {
+        if id == GROUND_ID {
+            return Some(p.z.abs());
+        }
+        if let Some(o) = self.statics.iter().find(|o| o.id == id) {
+            return Some(match &o.shape {
+                Shape::Box(b) => b.surface_distance(p),
+                Shape::Cylinder(c) => c.surface_distance(p),
+            });
+        }
+        self.movers
+            .iter()
+            .find(|m| m.id == id)
+            .map(|m| m.body.at(t_s).surface_distance(p))
+    }
+
     /// Resolves the moving objects at `t_s` into `snap`.
     pub fn snapshot_into(&self, t_s: f64, snap: &mut Snapshot) {
         snap.t_s = t_s;
@@ -241,10 +290,53 @@ impl Scene {
             }
         }
         let prep = RayPrep::new(ray);
-        for p in self.prepared.iter().chain(snap.movers.iter()) {
-            if !p.bound.may_hit(ray, &prep, best_t) {
-                continue;
+        for p in &snap.movers {
+            if p.bound.may_hit(ray, &prep, best_t) {
+                if let Some(t) = p.intersect(ray, T_MIN, best_t) {
+                    best_t = t;
+                    best = Some((p.id, p.reflectivity));
+                }
             }
+        }
+        let prepared = &self.prepared;
+        self.grid.walk(ray, best_t, |cell, entry, exit| {
+            // Height band the ray spans inside this cell: objects outside it are skipped
+            // before the exact test (most are kerbs and cars under a roof-mounted sensor).
+            let za = ray.origin.z + ray.dir.z * entry;
+            let zb = ray.origin.z + ray.dir.z * exit.min(best_t);
+            let (z_lo, z_hi) = if za < zb { (za, zb) } else { (zb, za) };
+            for &i in cell {
+                let p = &prepared[i as usize];
+                if p.bound.z[0] > z_hi || p.bound.z[1] < z_lo {
+                    continue;
+                }
+                if let Some(t) = p.intersect(ray, T_MIN, best_t) {
+                    best_t = t;
+                    best = Some((p.id, p.reflectivity));
+                }
+            }
+            best_t
+        });
+        best.map(|(object_id, reflectivity)| Hit {
+            range_m: best_t,
+            reflectivity,
+            object_id,
+        })
+    }
+
+    /// Same answer as [`Self::cast_in`] by testing every primitive without the broad
+    /// phase; the reference the grid is checked against.
+    pub fn cast_exhaustive(&self, snap: &Snapshot, ray: &Ray, t_max: f64) -> Option<Hit> {
+        let mut best_t = t_max;
+        let mut best: Option<(u32, u8)> = None;
+        if ray.dir.z < 0.0 && ray.origin.z > 0.0 {
+            let t = -ray.origin.z / ray.dir.z;
+            if t < best_t {
+                best_t = t;
+                best = Some((GROUND_ID, self.ground_reflectivity));
+            }
+        }
+        for p in self.prepared.iter().chain(snap.movers.iter()) {
             if let Some(t) = p.intersect(ray, T_MIN, best_t) {
                 best_t = t;
                 best = Some((p.id, p.reflectivity));

@@ -222,7 +222,8 @@ pub(crate) struct RayPrep {
 
 impl RayPrep {
     pub fn new(ray: &Ray) -> Self {
-        let h = ray.dir.x.hypot(ray.dir.y);
+        // Not `hypot`: its overflow care costs more than the whole bound test.
+        let h = (ray.dir.x * ray.dir.x + ray.dir.y * ray.dir.y).sqrt();
         Self {
             h,
             inv_h: if h > 1e-300 { 1.0 / h } else { 0.0 },
