@@ -160,13 +160,13 @@ fn read_request(reader: &mut impl BufRead) -> io::Result<Request> {
     let path = target.split('?').next().unwrap_or_default().to_owned();
     let mut content_length = 0usize;
     for line in &lines[1..] {
-        if let Some((name, value)) = line.split_once(':') {
-            if name.trim().eq_ignore_ascii_case("content-length") {
-                content_length = value
-                    .trim()
-                    .parse()
-                    .map_err(|_| bad("bad Content-Length"))?;
-            }
+        if let Some((name, value)) = line.split_once(':')
+            && name.trim().eq_ignore_ascii_case("content-length")
+        {
+            content_length = value
+                .trim()
+                .parse()
+                .map_err(|_| bad("bad Content-Length"))?;
         }
     }
     if content_length > MAX_BODY {
