@@ -38,10 +38,7 @@ fn rays(c: &mut Criterion) {
 fn packets(c: &mut Criterion) {
     // 0.05 s of the demo = one revolution of each OS1-32 at 1024x20 = 2 x 32 768 rays.
     let sim = Simulation::new(SimConfig::dual_os1_32_demo(), 0.05).unwrap();
-    let n_rays: u64 = sim
-        .packets()
-        .map(|p| p.unwrap().payload.len() as u64 * 0 + 16 * 32)
-        .sum();
+    let n_rays = 16 * 32 * sim.packets().count() as u64;
     let mut g = c.benchmark_group("demo");
     g.throughput(Throughput::Elements(n_rays));
     g.bench_function("dual_os1_32_packets_50ms", |b| {

@@ -20,6 +20,13 @@ pub struct BeamTable {
     pub nominal_azimuth_deg: Vec<f64>,
 }
 
+/// Angles are kept to 0.001 deg, as calibration files print them; such short decimals
+/// also survive a JSON round trip bit-exactly (serde_json's default float parser is only
+/// exact for them), so the decoder's rays equal the simulator's.
+fn calibration_round(deg: f64) -> f64 {
+    (deg * 1000.0).round() / 1000.0
+}
+
 /// Deterministic value in [-1, 1) from a unit serial and a row (SplitMix64 finaliser);
 /// stands in for factory calibration scatter without consuming the noise RNG.
 fn scatter(serial: u64, salt: u64, row: usize) -> f64 {
@@ -45,9 +52,11 @@ impl BeamTable {
         };
         let altitude_deg = (0..rows)
             .map(|r| {
-                OS1_ALTITUDE_TOP_DEG - step * r as f64
-                    + altitude_offset_deg
-                    + scatter_deg[0] * scatter(serial, 1, r)
+                calibration_round(
+                    OS1_ALTITUDE_TOP_DEG - step * r as f64
+                        + altitude_offset_deg
+                        + scatter_deg[0] * scatter(serial, 1, r),
+                )
             })
             .collect();
         let nominal_azimuth_deg: Vec<f64> =
@@ -55,7 +64,7 @@ impl BeamTable {
         let azimuth_deg = nominal_azimuth_deg
             .iter()
             .enumerate()
-            .map(|(r, a)| a + scatter_deg[1] * scatter(serial, 2, r))
+            .map(|(r, a)| calibration_round(a + scatter_deg[1] * scatter(serial, 2, r)))
             .collect();
         Self {
             altitude_deg,

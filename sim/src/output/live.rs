@@ -120,6 +120,8 @@ impl LiveStreamer {
                     }
                 }
             }
+            // The producer may have seen the flag first and closed the channel.
+            report.stopped |= stop.load(Ordering::Relaxed);
             // Dropping the receiver ends the producer if we stopped early.
             drop(rx);
             report.wall_s = start.elapsed().as_secs_f64();

@@ -81,10 +81,10 @@ impl Grid {
         // Clip the footprint to the grid rectangle.
         let mut t0 = 0.0f64;
         let mut t1 = t_max;
-        for a in 0..2 {
+        for (a, extent) in size.iter().enumerate() {
             let (oa, da) = if a == 0 { (o.x, d.x) } else { (o.y, d.y) };
             let lo = self.min[a];
-            let hi = lo + size[a];
+            let hi = lo + extent;
             if da.abs() < 1e-300 {
                 if oa < lo || oa > hi {
                     return;

@@ -291,11 +291,12 @@ impl Scene {
         }
         let prep = RayPrep::new(ray);
         for p in &snap.movers {
-            if p.bound.may_hit(ray, &prep, best_t) {
-                if let Some(t) = p.intersect(ray, T_MIN, best_t) {
-                    best_t = t;
-                    best = Some((p.id, p.reflectivity));
-                }
+            if !p.bound.may_hit(ray, &prep, best_t) {
+                continue;
+            }
+            if let Some(t) = p.intersect(ray, T_MIN, best_t) {
+                best_t = t;
+                best = Some((p.id, p.reflectivity));
             }
         }
         let prepared = &self.prepared;

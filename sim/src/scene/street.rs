@@ -189,7 +189,7 @@ impl Scene {
             let x = -20.0 + 10.0 * i as f64;
             for side in [1.0, -1.0] {
                 let y = side * furniture_y;
-                if (i + (side > 0.0) as usize) % 2 == 0 {
+                if (i + (side > 0.0) as usize).is_multiple_of(2) {
                     s.add_cylinder(
                         ObjectClass::Pole,
                         120,
