@@ -5,8 +5,11 @@
 //! decoders) -> `time` (common timebase) -> bounded queues -> `fuse` (one fixed-rate
 //! processing thread) -> `sink` (files), each sink behind its own queue.
 
+pub mod config;
+pub mod demo;
 pub mod fuse;
 pub mod ingest;
+pub mod pipeline;
 pub mod scan;
 pub mod sink;
 pub mod time;

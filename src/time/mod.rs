@@ -75,3 +75,9 @@ impl Stamp {
         }
     }
 }
+
+mod envelope;
+mod sensor_clock;
+
+pub use envelope::{ClockFit, EnvelopeEstimator};
+pub use sensor_clock::{SensorClock, SensorTimebase};

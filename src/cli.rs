@@ -1,0 +1,170 @@
+//! Command-line parsing and the subcommands. Errors are `anyhow` here (the binary) and
+//! carry the typed library errors' messages, which name the file, offset, key or sensor.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+
+use twinfuse::config::Config;
+use twinfuse::pipeline::inspect::{InspectReport, config_for_metadata, inspect};
+use twinfuse::pipeline::{ReplayOptions, add_sinks, build_processor, load_sensors, replay};
+
+mod demo;
+mod report;
+mod run;
+
+#[derive(Parser, Debug)]
+#[command(name = "twinfuse", version, about = "LiDAR/GNSS/AHRS fusion daemon")]
+pub struct Cli {
+    /// More log output (-v info, -vv debug); RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+impl Cli {
+    pub fn log_level(&self) -> &'static str {
+        match self.verbose {
+            0 => "warn",
+            1 => "info",
+            _ => "debug",
+        }
+    }
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Report what a capture holds: streams, packets, profile, frames, errors.
+    Inspect {
+        capture: PathBuf,
+        /// Sensor metadata JSON (repeat for several sensors). Default: CAPTURE with .json.
+        #[arg(long)]
+        metadata: Vec<PathBuf>,
+        /// Machine-readable output (docs/INSPECT.md).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Replay captures through the daemon's processing path into the configured sinks.
+    Replay {
+        #[arg(long)]
+        config: PathBuf,
+        #[arg(required = true)]
+        captures: Vec<PathBuf>,
+        /// Pace at this multiple of capture time (1.0 = real time); default: as fast as possible.
+        #[arg(long)]
+        speed: Option<f64>,
+    },
+    /// Run live: connect to the configured sensors and process until Ctrl-C.
+    Run {
+        #[arg(long)]
+        config: PathBuf,
+        /// Stop after this many seconds (default: run until interrupted).
+        #[arg(long)]
+        seconds: Option<f64>,
+    },
+    /// Parse and validate a config file; exit status says whether it is good.
+    CheckConfig { config: PathBuf },
+    /// The built-in demo: simulated dual OS1-32 on a car, live over loopback, fused frames
+    /// into ./demo-out.
+    Demo(demo::DemoArgs),
+    /// Write a simulated capture (pcap + metadata + ground truth) of the demo scene.
+    Sim(demo::SimArgs),
+}
+
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Inspect {
+            capture,
+            metadata,
+            json,
+        } => cmd_inspect(&capture, metadata, json),
+        Command::Replay {
+            config,
+            captures,
+            speed,
+        } => cmd_replay(&config, &captures, speed),
+        Command::Run { config, seconds } => run::cmd_run(&config, seconds),
+        Command::CheckConfig { config } => cmd_check_config(&config),
+        Command::Demo(args) => demo::cmd_demo(&args),
+        Command::Sim(args) => demo::cmd_sim(&args),
+    }
+}
+
+fn cmd_inspect(capture: &Path, mut metadata: Vec<PathBuf>, json: bool) -> Result<()> {
+    if metadata.is_empty() {
+        let guess = capture.with_extension("json");
+        if !guess.exists() {
+            bail!(
+                "{}: no --metadata given and no {} beside it",
+                capture.display(),
+                guess.display()
+            );
+        }
+        metadata.push(guess);
+    }
+    let cfg = config_for_metadata(&metadata);
+    let setups = load_sensors(&cfg, false)?;
+    let report = inspect(&cfg, &setups, &[capture.to_owned()])?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", report::inspect_text(&report));
+    }
+    fail_on_capture_errors(&report)
+}
+
+fn fail_on_capture_errors(report: &InspectReport) -> Result<()> {
+    let errors: Vec<String> = report
+        .captures
+        .iter()
+        .flat_map(|c| c.errors.iter().map(|e| e.message.clone()))
+        .collect();
+    if !errors.is_empty() {
+        bail!("{}", errors.join("; "));
+    }
+    Ok(())
+}
+
+fn cmd_replay(config: &Path, captures: &[PathBuf], speed: Option<f64>) -> Result<()> {
+    let cfg = Config::load(config)?;
+    let setups = load_sensors(&cfg, false)?;
+    let mut processor = build_processor(&cfg, &setups)?;
+    add_sinks(&cfg, &mut processor)?;
+    let opts = ReplayOptions {
+        speed,
+        progress: true,
+        queue_capacity: cfg.daemon.queue_capacity,
+    };
+    let report = replay(processor, captures, cfg.daemon.rate_hz, &opts);
+    eprint!("{}", report::run_summary(&report.summary));
+    for e in &report.errors {
+        eprintln!("error: {e} (byte offset {})", e.offset());
+    }
+    if !report.errors.is_empty() {
+        bail!("{} capture error(s); frames before them were written", report.errors.len());
+    }
+    Ok(())
+}
+
+fn cmd_check_config(config: &Path) -> Result<()> {
+    let cfg = Config::load(config)?;
+    for (i, s) in cfg.sensors.iter().enumerate() {
+        if let Some(m) = &s.metadata {
+            let path = cfg.resolve(m);
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("sensor[{i}].metadata: {}", path.display()))?;
+            twinfuse_ouster::SensorInfo::from_json(&text)
+                .with_context(|| format!("sensor[{i}].metadata: {}", path.display()))?;
+        }
+    }
+    println!(
+        "{}: ok ({} sensor(s), fusion {}, {} sink(s))",
+        config.display(),
+        cfg.sensors.len(),
+        if cfg.fusion.is_some() { "on" } else { "off" },
+        cfg.sinks.len()
+    );
+    Ok(())
+}

@@ -1,0 +1,187 @@
+//! Human-readable text for `inspect` and the end-of-run summaries.
+
+use std::fmt::Write;
+use std::time::Duration;
+
+use twinfuse::pipeline::ProcessorSummary;
+use twinfuse::pipeline::inspect::InspectReport;
+
+pub fn inspect_text(r: &InspectReport) -> String {
+    let mut s = String::new();
+    for c in &r.captures {
+        let _ = writeln!(
+            s,
+            "capture {}: {} records, {} UDP datagrams ({} fragments -> {} reassembled, {} timed out), {} malformed, {} not UDP",
+            c.file,
+            c.records,
+            c.datagrams,
+            c.fragments,
+            c.reassembled,
+            c.reassembly_timed_out,
+            c.malformed,
+            c.not_udp
+        );
+        for e in &c.errors {
+            let _ = writeln!(s, "  error at byte offset {}: {}", e.offset, e.message);
+        }
+    }
+    let _ = writeln!(s, "streams:");
+    for st in &r.streams {
+        let sizes: Vec<String> = st.sizes.iter().map(|(k, v)| format!("{k} B x{v}")).collect();
+        let _ = writeln!(
+            s,
+            "  {} -> port {}: {} datagrams ({})",
+            st.src_ip,
+            st.dst_port,
+            st.datagrams,
+            sizes.join(", ")
+        );
+    }
+    for se in &r.sensors {
+        let mode = if se.timestamp_mode.is_empty() {
+            "timestamp_mode not in metadata"
+        } else {
+            se.timestamp_mode.as_str()
+        };
+        let _ = writeln!(
+            s,
+            "sensor {} ({} sn {} fw {}): {} / IMU {}, {}x{} @ {} Hz, {}, lidar port {} ({} B), IMU port {}",
+            se.name,
+            se.prod_line,
+            se.prod_sn,
+            se.fw_rev,
+            se.lidar_profile,
+            se.imu_profile,
+            se.pixels_per_column,
+            se.columns_per_frame,
+            se.fps,
+            mode,
+            se.lidar_port,
+            se.lidar_packet_size,
+            se.imu_port
+        );
+        let _ = writeln!(
+            s,
+            "  packets: lidar {}, IMU {} ({} bad); errors: crc {}, size {}, type {}, column {}, id mismatch {}; missing {}, late {}, duplicate {}; restarts {}, frame_id wraps {}",
+            se.lidar_packets,
+            se.imu_packets,
+            se.imu_errors,
+            se.crc_errors,
+            se.size_errors,
+            se.type_errors,
+            se.column_errors,
+            se.id_mismatch,
+            se.missing_packets,
+            se.late_dropped,
+            se.duplicates_dropped,
+            se.restarts,
+            se.frame_id_wraps
+        );
+        let _ = writeln!(
+            s,
+            "  clock: {}{}",
+            se.clock.source,
+            match (se.clock.offset_ns, se.clock.skew_ppm, se.clock.sigma_ns) {
+                (Some(o), Some(k), Some(g)) => format!(
+                    ", host - sensor offset {:.6} s, skew {k:.2} ppm, sigma {:.1} us",
+                    o * 1e-9,
+                    g * 1e-3
+                ),
+                _ => String::new(),
+            }
+        );
+        let _ = writeln!(
+            s,
+            "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20}",
+            "frame_id", "cols", "missing", "range_sum_mm", "nonzero", "first_col_ts", "last_col_ts"
+        );
+        for f in &se.frames {
+            let _ = writeln!(
+                s,
+                "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20}",
+                f.frame_id,
+                f.valid_columns,
+                f.missing_packets,
+                f.range_sum_mm,
+                f.range_nonzero,
+                f.first_column_ts,
+                f.last_column_ts
+            );
+        }
+    }
+    if r.unrouted_datagrams > 0 {
+        let _ = writeln!(s, "datagrams no sensor claimed: {}", r.unrouted_datagrams);
+    }
+    s
+}
+
+fn ms(d: Duration, n: u64) -> f64 {
+    if n == 0 {
+        0.0
+    } else {
+        d.as_secs_f64() * 1e3 / n as f64
+    }
+}
+
+pub fn run_summary(p: &ProcessorSummary) -> String {
+    let mut s = String::new();
+    let scans: u64 = p.sensor_reports.iter().map(|r| r.stats.scans).sum();
+    let _ = writeln!(
+        s,
+        "datagrams {} (unrouted {}), scans {scans}, decode {:.3} ms/scan",
+        p.datagrams,
+        p.unrouted,
+        ms(p.decode_time, scans)
+    );
+    for r in &p.sensor_reports {
+        let a = &r.assembler;
+        let _ = writeln!(
+            s,
+            "  {}: lidar {} pkts ({} errors), IMU {}, scans {}, missing pkts {}, crc errors {}, size errors {}",
+            r.name,
+            r.stats.lidar_packets,
+            r.stats.lidar_errors,
+            r.stats.imu_packets,
+            r.stats.scans,
+            a.missing_packets,
+            a.crc_errors,
+            a.size_errors
+        );
+    }
+    if let (Some(f), Some(t)) = (&p.fusion, &p.stage_times) {
+        let mean_pair = if f.complete > 0 {
+            f.pair_error_ns_sum as f64 / f.complete as f64 * 1e-6
+        } else {
+            0.0
+        };
+        let fill_ratio = if f.pixels > 0 {
+            f.filled as f64 / f.pixels as f64
+        } else {
+            0.0
+        };
+        let _ = writeln!(
+            s,
+            "fused frames {} ({} complete, {} partial); pairing error mean {mean_pair:.3} ms, max {:.3} ms; measured {:.1} %, filled {:.2} %",
+            f.frames,
+            f.complete,
+            f.partial,
+            f.pair_error_ns_max as f64 * 1e-6,
+            100.0 * f.measured as f64 / f.pixels.max(1) as f64,
+            100.0 * fill_ratio
+        );
+        let _ = writeln!(
+            s,
+            "stage times per frame: merge {:.3} ms, fill {:.3} ms",
+            ms(t.merge, t.frames),
+            ms(t.fill, t.frames)
+        );
+    }
+    for (i, k) in p.sinks.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "sink[{i}]: written {}, dropped {}, errors {}",
+            k.written, k.dropped, k.errors
+        );
+    }
+    s
+}

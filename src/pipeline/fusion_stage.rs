@@ -1,0 +1,149 @@
+//! The fusion stage of the loop: scans of the configured spinning LiDARs go through
+//! synchronisation, organized merge and NaN fill, and leave as [`FusedFrame`]s.
+
+use std::time::{Duration, Instant};
+
+use crate::config::{FillChoice, FusionConfig};
+use crate::fuse::fill::{EdgeAwareFill, PaperFill};
+use crate::fuse::frame::FusedFrame;
+use crate::fuse::merge::{MergeSensor, OrganizedMerger};
+use crate::fuse::sync::{FrameSync, SyncConfig};
+use crate::scan::Scan;
+use crate::time::Timestamp;
+
+/// Time spent in each stage, summed over the run.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct StageTimes {
+    pub merge: Duration,
+    pub fill: Duration,
+    pub frames: u64,
+}
+
+/// Quality of the produced frames, summed over the run.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct FusionStats {
+    pub frames: u64,
+    pub complete: u64,
+    pub partial: u64,
+    pub pair_error_ns_sum: i128,
+    pub pair_error_ns_max: i64,
+    pub pixels: u64,
+    pub measured: u64,
+    pub filled: u64,
+    pub merge_errors: u64,
+    pub fill_errors: u64,
+}
+
+pub struct FusionStage {
+    /// Sensor ids (indices into the config's sensor list) of the inputs, in input order.
+    inputs: Vec<usize>,
+    sync: FrameSync,
+    merger: OrganizedMerger,
+    fill: FillChoice,
+    paper: PaperFill,
+    edge: EdgeAwareFill,
+    seq: u64,
+    pub times: StageTimes,
+    pub stats: FusionStats,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FusionSetupError {
+    #[error("fusion: {0}")]
+    Merge(#[from] crate::fuse::merge::MergeError),
+    #[error("fusion: {0}")]
+    Sync(#[from] crate::fuse::sync::SyncError),
+}
+
+impl FusionStage {
+    /// `inputs[i]` is the sensor id of input i; `sensors[i]` its merge geometry;
+    /// `period_ns` the frame period of the inputs.
+    pub fn new(
+        cfg: &FusionConfig,
+        inputs: Vec<usize>,
+        sensors: Vec<MergeSensor>,
+        period_ns: i64,
+    ) -> Result<Self, FusionSetupError> {
+        let defaults = SyncConfig::for_period(period_ns);
+        let ms = |v: Option<f64>, default: i64| v.map_or(default, |ms| (ms * 1e6) as i64);
+        let sync_cfg = SyncConfig {
+            tolerance_ns: ms(cfg.tolerance_ms, defaults.tolerance_ns),
+            timeout_ns: ms(cfg.timeout_ms, defaults.timeout_ns),
+            ..defaults
+        };
+        let sync = FrameSync::new(inputs.len(), sync_cfg)?;
+        let merger = OrganizedMerger::new(sensors)?;
+        Ok(Self {
+            inputs,
+            sync,
+            merger,
+            fill: cfg.fill,
+            paper: PaperFill,
+            edge: EdgeAwareFill {
+                max_range_diff_m: cfg.edge_max_range_diff_m,
+                relative: cfg.edge_relative,
+            },
+            seq: 0,
+            times: StageTimes::default(),
+            stats: FusionStats::default(),
+        })
+    }
+
+    pub fn input_of(&self, sensor: usize) -> Option<usize> {
+        self.inputs.iter().position(|&s| s == sensor)
+    }
+
+    pub fn sync(&self) -> &FrameSync {
+        &self.sync
+    }
+
+    pub fn push(&mut self, input: usize, scan: Scan) {
+        // A push error means a malformed scan for this input; sync counts it.
+        let _ = self.sync.push(input, scan);
+    }
+
+    /// Runs sync at loop time `now`; every finished set becomes a fused frame.
+    pub fn poll(&mut self, now: Timestamp, mut emit: impl FnMut(FusedFrame)) {
+        while let Some(set) = self.sync.poll(now) {
+            let mut frame = self.merger.new_frame();
+            let t0 = Instant::now();
+            if self.merger.merge_into(&set, &mut frame).is_err() {
+                self.stats.merge_errors += 1;
+                continue;
+            }
+            let t1 = Instant::now();
+            let filled = match self.fill {
+                FillChoice::None => Ok(()),
+                FillChoice::Paper => self.paper.fill(&mut frame).map(drop),
+                FillChoice::EdgeAware => self.edge.fill(&mut frame).map(drop),
+            };
+            if filled.is_err() {
+                self.stats.fill_errors += 1;
+            }
+            let t2 = Instant::now();
+            self.times.merge += t1 - t0;
+            self.times.fill += t2 - t1;
+            self.times.frames += 1;
+            frame.seq = self.seq;
+            self.seq += 1;
+            self.account(&frame);
+            emit(frame);
+        }
+    }
+
+    fn account(&mut self, f: &FusedFrame) {
+        use crate::fuse::frame::mask;
+        let s = &mut self.stats;
+        s.frames += 1;
+        if f.verdict.is_complete() {
+            s.complete += 1;
+            s.pair_error_ns_sum += i128::from(f.verdict.pair_error_ns);
+            s.pair_error_ns_max = s.pair_error_ns_max.max(f.verdict.pair_error_ns);
+        } else {
+            s.partial += 1;
+        }
+        s.pixels += f.mask.len() as u64;
+        s.measured += f.mask.iter().filter(|&&m| m == mask::MEASURED).count() as u64;
+        s.filled += f.mask.iter().filter(|&&m| m == mask::FILLED).count() as u64;
+    }
+}

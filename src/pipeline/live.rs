@@ -1,0 +1,245 @@
+//! Live: one tokio UDP receiver per bound address feeds a bounded drop-oldest queue; the
+//! processing thread wakes at the configured rate, drains the queues through the same
+//! [`Processor`] as replay, and ticks on the wall clock (host time on TAI).
+
+use std::net::{IpAddr, SocketAddr};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use crossbeam_queue::ArrayQueue;
+
+use crate::config::Config;
+use crate::ingest::{
+    Datagram, DatagramOrigin, QueueSink, UdpCounters, UdpError, UdpReceiver, UdpStats,
+    UdpStreamConfig,
+};
+use crate::time::Timestamp;
+
+use super::build::{BuildError, SensorSetup, add_sinks, build_processor};
+use super::processor::{Processor, ProcessorSummary};
+
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    #[error("cannot start the async runtime: {0}")]
+    Runtime(std::io::Error),
+    #[error(transparent)]
+    Udp(#[from] UdpError),
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    #[error("cannot start the processing thread: {0}")]
+    Thread(std::io::Error),
+}
+
+struct Wanted {
+    bind: SocketAddr,
+    sources: Vec<IpAddr>,
+    all_named: bool,
+    rcvbuf: usize,
+    multicast: Option<std::net::Ipv4Addr>,
+}
+
+struct Stream {
+    local: SocketAddr,
+    queue: Arc<ArrayQueue<Datagram>>,
+    sink: QueueSink,
+    stats: Arc<UdpStats>,
+}
+
+/// A running daemon; [`LiveHandle::stop`] ends it and returns what it did.
+pub struct LiveHandle {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<ProcessorSummary>>,
+    runtime: Option<tokio::runtime::Runtime>,
+    streams: Vec<(SocketAddr, QueueSink, Arc<UdpStats>)>,
+    /// Per configured sensor: (lidar, IMU) local addresses actually bound.
+    pub sensor_addrs: Vec<(SocketAddr, SocketAddr)>,
+}
+
+/// What a live run did: the processor's summary plus socket and queue counters.
+#[derive(Debug)]
+pub struct LiveSummary {
+    pub processor: ProcessorSummary,
+    pub sockets: Vec<(SocketAddr, UdpCounters, u64)>,
+}
+
+fn now_tai() -> Timestamp {
+    let ns = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i64)
+        .unwrap_or(0);
+    Timestamp::from_unix_utc_ns(ns)
+}
+
+/// Binds every sensor's sockets, builds the processor and starts the loop.
+/// `setups` come from [`super::load_sensors`] (metadata already read).
+pub fn start_live(cfg: &Config, setups: Vec<SensorSetup>) -> Result<LiveHandle, LiveError> {
+    start_live_with(cfg, setups, |_| {})
+}
+
+/// As [`start_live`], letting the caller hook into the processor before it starts.
+pub fn start_live_with(
+    cfg: &Config,
+    mut setups: Vec<SensorSetup>,
+    hook: impl FnOnce(&mut Processor),
+) -> Result<LiveHandle, LiveError> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("twinfuse-udp")
+        .enable_io()
+        .enable_time()
+        .build()
+        .map_err(LiveError::Runtime)?;
+    let _guard = runtime.enter();
+
+    // One socket per distinct bind address: sensors sharing a port share a socket and the
+    // router tells them apart. Sources are filtered only when every sharer names one. Port 0
+    // (pick a free port) always gets a socket of its own.
+    let mut wanted: Vec<Wanted> = Vec::new();
+    let mut slot_of: Vec<[Option<usize>; 2]> = Vec::new();
+    for (s, setup) in cfg.sensors.iter().zip(&setups) {
+        let imu_on = setup.info.udp_port_imu != 0 || s.imu_bind.is_some();
+        let mut slots = [None, None];
+        for (k, bind) in [Some(setup.lidar_bind), imu_on.then_some(setup.imu_bind)]
+            .into_iter()
+            .enumerate()
+        {
+            let Some(bind) = bind else { continue };
+            let found = (bind.port() != 0)
+                .then(|| wanted.iter().position(|w| w.bind == bind))
+                .flatten();
+            let i = found.unwrap_or_else(|| {
+                wanted.push(Wanted {
+                    bind,
+                    sources: Vec::new(),
+                    all_named: true,
+                    rcvbuf: s.rcvbuf_bytes,
+                    multicast: s.multicast,
+                });
+                wanted.len() - 1
+            });
+            let w = &mut wanted[i];
+            match s.source {
+                Some(ip) => w.sources.push(ip),
+                None => w.all_named = false,
+            }
+            w.rcvbuf = w.rcvbuf.max(s.rcvbuf_bytes);
+            slots[k] = Some(i);
+        }
+        slot_of.push(slots);
+    }
+    let mut streams = Vec::new();
+    let mut bound: Vec<SocketAddr> = Vec::new();
+    let mut receivers = Vec::new();
+    for w in wanted {
+        let rx = UdpReceiver::bind(&UdpStreamConfig {
+            bind: w.bind,
+            multicast: w.multicast,
+            rcvbuf_bytes: w.rcvbuf,
+            allowed_sources: if w.all_named { w.sources } else { Vec::new() },
+        })?;
+        let sink = QueueSink::with_capacity(cfg.daemon.queue_capacity);
+        streams.push(Stream {
+            local: rx.local_addr(),
+            queue: sink.queue().clone(),
+            sink: sink.clone(),
+            stats: rx.stats(),
+        });
+        bound.push(rx.local_addr());
+        receivers.push((rx, sink));
+    }
+    for (setup, slots) in setups.iter_mut().zip(&slot_of) {
+        if let Some(i) = slots[0] {
+            setup.lidar_bind = bound[i];
+        }
+        if let Some(i) = slots[1] {
+            setup.imu_bind = bound[i];
+        }
+    }
+    let mut processor = build_processor(cfg, &setups)?;
+    add_sinks(cfg, &mut processor)?;
+    hook(&mut processor);
+    for (rx, sink) in receivers {
+        let local = rx.local_addr();
+        runtime.spawn(async move {
+            let Err(e) = rx.run(sink).await;
+            tracing::error!(%local, "receiver stopped: {e}");
+        });
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let period = Duration::from_secs_f64(1.0 / cfg.daemon.rate_hz);
+    let queues: Vec<(SocketAddr, Arc<ArrayQueue<Datagram>>)> =
+        streams.iter().map(|s| (s.local, s.queue.clone())).collect();
+    let thread_stop = stop.clone();
+    let thread = std::thread::Builder::new()
+        .name("twinfuse-loop".into())
+        .spawn(move || processing_loop(processor, &queues, period, &thread_stop))
+        .map_err(LiveError::Thread)?;
+    Ok(LiveHandle {
+        stop,
+        thread: Some(thread),
+        runtime: Some(runtime),
+        sensor_addrs: setups.iter().map(|s| (s.lidar_bind, s.imu_bind)).collect(),
+        streams: streams
+            .into_iter()
+            .map(|s| (s.local, s.sink, s.stats))
+            .collect(),
+    })
+}
+
+fn processing_loop(
+    mut p: Processor,
+    queues: &[(SocketAddr, Arc<ArrayQueue<Datagram>>)],
+    period: Duration,
+    stop: &AtomicBool,
+) -> ProcessorSummary {
+    let origins: Vec<DatagramOrigin> = queues
+        .iter()
+        .map(|(local, _)| DatagramOrigin::Live { local: *local })
+        .collect();
+    let mut next = Instant::now() + period;
+    while !stop.load(Ordering::Relaxed) {
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        }
+        // A loop that fell behind catches up once instead of ticking in a burst.
+        next = (next + period).max(Instant::now());
+        for ((_, q), origin) in queues.iter().zip(&origins) {
+            while let Some(d) = q.pop() {
+                p.handle(&d, origin);
+            }
+        }
+        p.tick(now_tai());
+    }
+    for ((_, q), origin) in queues.iter().zip(&origins) {
+        while let Some(d) = q.pop() {
+            p.handle(&d, origin);
+        }
+    }
+    p.finish(now_tai())
+}
+
+impl LiveHandle {
+    /// Stops the loop and the receivers; flushes partial frames and drains the sinks.
+    pub fn stop(mut self) -> LiveSummary {
+        self.stop.store(true, Ordering::Relaxed);
+        let processor = self
+            .thread
+            .take()
+            .and_then(|t| t.join().ok())
+            .unwrap_or_default();
+        if let Some(rt) = self.runtime.take() {
+            rt.shutdown_timeout(Duration::from_millis(200));
+        }
+        LiveSummary {
+            processor,
+            sockets: self
+                .streams
+                .iter()
+                .map(|(a, sink, stats)| (*a, stats.snapshot(), sink.dropped()))
+                .collect(),
+        }
+    }
+}

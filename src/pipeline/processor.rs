@@ -1,0 +1,296 @@
+//! The processing core shared by live and replay: datagrams in (already routed to a
+//! sensor and channel), ticks of the loop clock in, scans and fused frames out to sinks.
+//! It owns no socket and no thread; the drivers in `live` and `replay` feed it.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use crate::config::SinkInput;
+use crate::fuse::frame::FusedFrame;
+use crate::ingest::{Datagram, DatagramOrigin};
+use crate::scan::Scan;
+use crate::sink::{SinkItem, SinkStats, SinkWorker};
+use crate::time::Timestamp;
+
+use super::fusion_stage::{FusionStage, FusionStats, StageTimes};
+use super::ouster_source::{OusterSource, SourceStats};
+use super::route::{Channel, Router};
+
+/// At most this many decode errors are logged per sensor; the rest are only counted.
+const LOGGED_ERRORS_PER_SENSOR: u64 = 20;
+
+/// One scan's summary, kept when a frame log is asked for (`inspect`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ScanSummary {
+    pub sensor: String,
+    pub frame_id: u32,
+    pub valid_columns: usize,
+    pub missing_packets: u32,
+    pub range_sum_mm: u64,
+    pub range_nonzero: u64,
+    pub first_column_ts: u64,
+    pub last_column_ts: u64,
+    /// Frame stamp on the common timebase (TAI ns) and its one-sigma uncertainty.
+    pub stamp_tai_ns: i64,
+    pub stamp_sigma_ns: i64,
+    pub clock_source: crate::time::ClockSource,
+}
+
+struct SinkHandle {
+    input: SinkInput,
+    worker: SinkWorker,
+}
+
+/// One sensor at the end of a run.
+#[derive(Clone, Debug)]
+pub struct SensorReport {
+    pub name: String,
+    pub info: twinfuse_ouster::SensorInfo,
+    pub lidar_port: u16,
+    pub imu_port: u16,
+    pub lidar_packet_size: usize,
+    pub stats: SourceStats,
+    pub assembler: twinfuse_ouster::AssemblerStats,
+    pub clock_source: String,
+    pub clock_fit: Option<crate::time::ClockFit>,
+}
+
+/// Everything the loop counted, for the end-of-run summary.
+#[derive(Clone, Debug, Default)]
+pub struct ProcessorSummary {
+    pub datagrams: u64,
+    pub unrouted: u64,
+    pub ticks: u64,
+    pub sensor_reports: Vec<SensorReport>,
+    pub scan_log: Vec<ScanSummary>,
+    pub fusion: Option<FusionStats>,
+    pub stage_times: Option<StageTimes>,
+    pub decode_time: Duration,
+    pub sinks: Vec<SinkStats>,
+}
+
+pub struct Processor {
+    router: Router,
+    sources: Vec<OusterSource>,
+    fusion: Option<FusionStage>,
+    sinks: Vec<SinkHandle>,
+    scan_log: Option<Vec<ScanSummary>>,
+    datagrams: u64,
+    unrouted: u64,
+    ticks: u64,
+    decode_time: Duration,
+    on_fused: Option<Box<dyn FnMut(&FusedFrame) + Send>>,
+    on_datagram: Option<Box<dyn FnMut(&Datagram) + Send>>,
+    on_scan: Option<Box<dyn FnMut(&Scan) + Send>>,
+}
+
+impl Processor {
+    pub fn new(router: Router, sources: Vec<OusterSource>, fusion: Option<FusionStage>) -> Self {
+        Self {
+            router,
+            sources,
+            fusion,
+            sinks: Vec::new(),
+            scan_log: None,
+            datagrams: 0,
+            unrouted: 0,
+            ticks: 0,
+            decode_time: Duration::ZERO,
+            on_fused: None,
+            on_datagram: None,
+            on_scan: None,
+        }
+    }
+
+    pub fn add_sink(&mut self, input: SinkInput, worker: SinkWorker) {
+        self.sinks.push(SinkHandle { input, worker });
+    }
+
+    /// Keep a summary of every scan (for `inspect`).
+    pub fn keep_scan_log(&mut self) {
+        self.scan_log = Some(Vec::new());
+    }
+
+    /// Called with every fused frame before it goes to the sinks (tests, demo stats).
+    pub fn on_fused(&mut self, f: impl FnMut(&FusedFrame) + Send + 'static) {
+        self.on_fused = Some(Box::new(f));
+    }
+
+    /// Called with every datagram before routing (inspect's per-stream tally).
+    pub fn on_datagram(&mut self, f: impl FnMut(&Datagram) + Send + 'static) {
+        self.on_datagram = Some(Box::new(f));
+    }
+
+    /// Called with every scan as it leaves frame assembly (tests, tools).
+    pub fn on_scan(&mut self, f: impl FnMut(&Scan) + Send + 'static) {
+        self.on_scan = Some(Box::new(f));
+    }
+
+    pub fn sources(&self) -> &[OusterSource] {
+        &self.sources
+    }
+
+    pub fn router(&self) -> &Router {
+        &self.router
+    }
+
+    pub fn scan_log(&self) -> &[ScanSummary] {
+        self.scan_log.as_deref().unwrap_or(&[])
+    }
+
+    /// One datagram from ingest. Bad packets are logged with their origin and counted;
+    /// nothing already accepted is affected.
+    pub fn handle(&mut self, d: &Datagram, origin: &DatagramOrigin) {
+        self.datagrams += 1;
+        if let Some(cb) = &mut self.on_datagram {
+            cb(d);
+        }
+        let Some((sensor, channel)) = self.router.route(d) else {
+            self.unrouted += 1;
+            return;
+        };
+        let t0 = Instant::now();
+        let Some(src) = self.sources.get_mut(sensor) else {
+            self.unrouted += 1;
+            return;
+        };
+        match channel {
+            Channel::Lidar => {
+                if let Err(e) = src.on_lidar(&d.payload, d.host_rx)
+                    && src.stats().lidar_errors <= LOGGED_ERRORS_PER_SENSOR
+                {
+                    tracing::warn!(sensor = %src.name, %origin, "lidar packet rejected: {e}");
+                }
+            }
+            Channel::Imu => {
+                let ok = twinfuse_ouster::ImuPacket::new_checked(&d.payload, src.info()).is_ok();
+                src.count_imu(ok);
+                if !ok && src.stats().imu_errors <= LOGGED_ERRORS_PER_SENSOR {
+                    tracing::warn!(sensor = %src.name, %origin, "IMU packet rejected");
+                }
+            }
+        }
+        self.decode_time += t0.elapsed();
+    }
+
+    /// A tick of the loop clock: finished scans move on, sync and fusion run.
+    pub fn tick(&mut self, now: Timestamp) {
+        self.ticks += 1;
+        for i in 0..self.sources.len() {
+            let t0 = Instant::now();
+            let scan = self.sources[i].pop_scan();
+            self.decode_time += t0.elapsed();
+            if let Some(scan) = scan {
+                self.accept_scan(i, scan);
+            }
+        }
+        self.run_fusion(now);
+    }
+
+    /// End of input: flush partial frames and drain fusion as if time ran on.
+    pub fn finish(mut self, now: Timestamp) -> ProcessorSummary {
+        self.tick(now);
+        for i in 0..self.sources.len() {
+            if let Some(scan) = self.sources[i].flush() {
+                self.accept_scan(i, scan);
+            }
+        }
+        let far = now.saturating_add_ns(3_600_000_000_000);
+        self.run_fusion(far);
+        let sinks = self.sinks.drain(..).map(|s| s.worker.close()).collect();
+        ProcessorSummary {
+            datagrams: self.datagrams,
+            unrouted: self.unrouted,
+            ticks: self.ticks,
+            sensor_reports: self
+                .sources
+                .iter()
+                .zip(self.router.entries())
+                .map(|(s, r)| SensorReport {
+                    name: s.name.clone(),
+                    info: s.info().clone(),
+                    lidar_port: r.lidar_port,
+                    imu_port: r.imu_port,
+                    lidar_packet_size: r.lidar_size,
+                    stats: s.stats().clone(),
+                    assembler: s.assembler().stats(),
+                    clock_source: s.clock().describe().to_owned(),
+                    clock_fit: s.clock().estimator().fit(),
+                })
+                .collect(),
+            scan_log: self.scan_log.take().unwrap_or_default(),
+            fusion: self.fusion.as_ref().map(|f| f.stats.clone()),
+            stage_times: self.fusion.as_ref().map(|f| f.times.clone()),
+            decode_time: self.decode_time,
+            sinks,
+        }
+    }
+
+    fn accept_scan(&mut self, sensor: usize, scan: Scan) {
+        if let Some(log) = &mut self.scan_log {
+            log.push(summarise(&self.sources[sensor], &scan));
+        }
+        if let Some(cb) = &mut self.on_scan {
+            cb(&scan);
+        }
+        let wants_scan = self.sinks.iter().any(|s| s.input == SinkInput::Scans);
+        let input = self.fusion.as_ref().and_then(|f| f.input_of(sensor));
+        match (input, wants_scan) {
+            (Some(i), true) => {
+                let shared = Arc::new(scan.clone());
+                self.send(SinkInput::Scans, SinkItem::Scan(shared));
+                if let Some(f) = &mut self.fusion {
+                    f.push(i, scan);
+                }
+            }
+            (Some(i), false) => {
+                if let Some(f) = &mut self.fusion {
+                    f.push(i, scan);
+                }
+            }
+            (None, true) => self.send(SinkInput::Scans, SinkItem::Scan(Arc::new(scan))),
+            (None, false) => {}
+        }
+    }
+
+    fn run_fusion(&mut self, now: Timestamp) {
+        let Some(mut fusion) = self.fusion.take() else {
+            return;
+        };
+        fusion.poll(now, |frame| {
+            if let Some(cb) = &mut self.on_fused {
+                cb(&frame);
+            }
+            self.send(SinkInput::Fused, SinkItem::Fused(Arc::new(frame)));
+        });
+        self.fusion = Some(fusion);
+    }
+
+    fn send(&self, input: SinkInput, item: SinkItem) {
+        for s in self.sinks.iter().filter(|s| s.input == input) {
+            s.worker.try_send(item.clone());
+        }
+    }
+}
+
+fn summarise(src: &OusterSource, scan: &Scan) -> ScanSummary {
+    let (mut sum, mut nz) = (0u64, 0u64);
+    for &r in &scan.range_mm {
+        sum += u64::from(r);
+        nz += u64::from(r != 0);
+    }
+    let (first, last) = src.last_frame_column_span();
+    ScanSummary {
+        sensor: src.name.clone(),
+        frame_id: scan.frame_id,
+        valid_columns: scan.valid_columns,
+        missing_packets: scan.missing_packets,
+        range_sum_mm: sum,
+        range_nonzero: nz,
+        first_column_ts: first,
+        last_column_ts: last,
+        stamp_tai_ns: scan.stamp.t.ns(),
+        stamp_sigma_ns: scan.stamp.sigma_ns,
+        clock_source: scan.stamp.source,
+    }
+}
