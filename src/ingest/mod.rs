@@ -24,6 +24,7 @@ pub use capture::{CaptureError, CaptureReader, CaptureStats};
 pub use ouster_http::{HttpError, OusterConfigRequest, OusterHttp};
 pub use pace::{Pacer, replay_progress_bar};
 pub use reassembly::{ReassemblyConfig, ReassemblyStats};
+pub use records::{CaptureFormat, RecordError};
 pub use select::{
     SelectStats, SelectorError, StreamMatch, StreamRouter, StreamSelector, Unselected,
 };

@@ -272,3 +272,150 @@ impl Reassembler {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use etherparse::IpFragOffset;
+
+    const MS: i64 = 1_000_000;
+
+    fn packet(id_src: u8, payload: &[u8]) -> IpPacket<'_> {
+        IpPacket {
+            src: IpAddr::from([10, 0, 0, id_src]),
+            dst: IpAddr::from([10, 0, 0, 1]),
+            protocol: 17,
+            vlan: None,
+            fragment: None,
+            payload,
+        }
+    }
+
+    fn frag(id: u32, byte_offset: u16, more: bool) -> Fragment {
+        Fragment {
+            id,
+            offset: IpFragOffset::try_new(byte_offset / 8).unwrap(),
+            more,
+        }
+    }
+
+    fn at(ms: i64) -> Timestamp {
+        Timestamp::from_ns(ms * MS)
+    }
+
+    /// Splits `data` into 8-byte-aligned pieces of `size` bytes: (offset, more, bytes).
+    fn pieces(data: &[u8], size: usize) -> Vec<(u16, bool, &[u8])> {
+        data.chunks(size)
+            .enumerate()
+            .map(|(i, c)| ((i * size) as u16, (i + 1) * size < data.len(), c))
+            .collect()
+    }
+
+    fn datagram(n: usize, seed: u8) -> Vec<u8> {
+        (0..n).map(|i| (i as u8).wrapping_mul(31) ^ seed).collect()
+    }
+
+    #[test]
+    fn out_of_order_with_duplicates_reassembles() {
+        let data = datagram(8000, 1);
+        let mut r = Reassembler::new(ReassemblyConfig::default());
+        let mut parts = pieces(&data, 1480);
+        parts.reverse();
+        let dup = parts[2];
+        parts.insert(3, dup);
+        let mut out = None;
+        for (off, more, bytes) in parts {
+            assert!(out.is_none());
+            out = r.push(at(0), &packet(2, bytes), frag(7, off, more));
+        }
+        assert_eq!(out.as_deref(), Some(&data[..]));
+        let s = r.stats();
+        assert_eq!((s.fragments, s.reassembled, s.duplicates), (7, 1, 1));
+        assert_eq!(r.in_flight(), 0);
+    }
+
+    #[test]
+    fn stale_orphan_with_the_same_id_times_out() {
+        let old = datagram(1480, 9);
+        let data = datagram(4000, 3);
+        let mut r = Reassembler::new(ReassemblyConfig::default());
+        assert!(r.push(at(0), &packet(2, &old), frag(5, 0, true)).is_none());
+        let mut out = None;
+        for (off, more, bytes) in pieces(&data, 1480) {
+            out = r.push(at(88_000), &packet(2, bytes), frag(5, off, more));
+        }
+        assert_eq!(out.as_deref(), Some(&data[..]));
+        assert_eq!(r.stats().timed_out, 1);
+    }
+
+    #[test]
+    fn overlap_with_other_bytes_restarts_the_datagram() {
+        // No timeout: the id is reused within it and the overlap alone must sort it out.
+        let cfg = ReassemblyConfig {
+            timeout_ns: i64::MAX,
+            ..Default::default()
+        };
+        let old = datagram(3000, 9);
+        let data = datagram(3000, 4);
+        let mut r = Reassembler::new(cfg);
+        let (o0, m0, b0) = pieces(&old, 1480)[0];
+        assert!(r.push(at(0), &packet(2, b0), frag(5, o0, m0)).is_none());
+        let mut out = None;
+        for (off, more, bytes) in pieces(&data, 1480) {
+            out = r.push(at(1), &packet(2, bytes), frag(5, off, more));
+        }
+        assert_eq!(out.as_deref(), Some(&data[..]));
+        assert_eq!(r.stats().overlaps, 1);
+    }
+
+    #[test]
+    fn pool_bounds_evict_the_oldest() {
+        let cfg = ReassemblyConfig {
+            max_datagrams: 2,
+            max_bytes: 4000,
+            timeout_ns: i64::MAX,
+        };
+        let piece = datagram(1480, 0);
+        let mut r = Reassembler::new(cfg);
+        for id in 0..3 {
+            r.push(at(id.into()), &packet(2, &piece), frag(id, 0, true));
+        }
+        assert_eq!((r.in_flight(), r.stats().pool_evicted), (2, 1));
+        // A second piece of id 2 brings the bytes over 4000: id 1 (older) goes.
+        r.push(at(5), &packet(2, &piece), frag(2, 1480, true));
+        assert_eq!((r.in_flight(), r.stats().pool_evicted), (1, 2));
+        // The first fragment of id 0 is gone, so its last fragment starts a new datagram,
+        // and the bytes bound then evicts id 2, now the oldest.
+        assert!(
+            r.push(at(6), &packet(2, &piece), frag(0, 1480, false))
+                .is_none()
+        );
+        assert_eq!((r.in_flight(), r.stats().pool_evicted), (1, 3));
+        r.finish();
+        assert_eq!(r.stats().incomplete_at_end, 1);
+        assert_eq!(r.in_flight(), 0);
+        assert_eq!(r.stats().reassembled, 0);
+    }
+
+    #[test]
+    fn inconsistent_fragments_are_counted_not_fatal() {
+        let mut r = Reassembler::new(ReassemblyConfig::default());
+        // More fragments follow but the length is not a multiple of 8.
+        assert!(
+            r.push(at(0), &packet(2, &[0; 13]), frag(1, 0, true))
+                .is_none()
+        );
+        assert_eq!(r.in_flight(), 0);
+        // An end that contradicts an end already seen.
+        r.push(at(0), &packet(2, &[0; 16]), frag(2, 16, false));
+        r.push(at(0), &packet(2, &[0; 16]), frag(2, 64, false));
+        assert_eq!(r.stats().malformed, 2);
+        let done = r.push(at(0), &packet(2, &[0; 16]), frag(2, 0, true));
+        assert_eq!(done.map(|d| d.len()), Some(32));
+        // Different sources with the same id never mix.
+        let a = r.push(at(0), &packet(3, &[1; 8]), frag(9, 0, true));
+        let b = r.push(at(0), &packet(4, &[2; 8]), frag(9, 8, false));
+        assert!(a.is_none() && b.is_none());
+        assert_eq!(r.in_flight(), 2);
+    }
+}
