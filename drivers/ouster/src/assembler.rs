@@ -5,7 +5,7 @@
 
 use std::collections::VecDeque;
 
-use crate::decode::write_packet;
+use crate::decode::{Scratch, write_packet};
 use crate::error::{FormatError, PacketError};
 use crate::format::PacketFormat;
 use crate::frame::LidarFrame;
@@ -77,6 +77,7 @@ pub struct FrameAssembler {
     ready: VecDeque<LidarFrame>,
     pool: Vec<LidarFrame>,
     mids: Vec<usize>,
+    scratch: Scratch,
     stats: AssemblerStats,
 }
 
@@ -114,6 +115,7 @@ impl FrameAssembler {
             ready: VecDeque::new(),
             pool: Vec::new(),
             mids: Vec::with_capacity(cpp),
+            scratch: Scratch::default(),
             stats: AssemblerStats::default(),
             fmt,
         })
@@ -312,7 +314,13 @@ impl FrameAssembler {
         if self.expected[slot] {
             b.received_expected += 1;
         }
-        write_packet(packet, &self.fmt, &self.mids, &mut b.frame);
+        write_packet(
+            packet,
+            &self.fmt,
+            &self.mids,
+            &mut b.frame,
+            &mut self.scratch,
+        );
         for &m in &self.mids {
             b.written[m] = true;
         }

@@ -1,82 +1,27 @@
 //! The hot path: copy one validated lidar packet's columns into a `LidarFrame`'s row-major
-//! arrays, field by field through the `PacketFormat` table. Each field is one tight loop
-//! specialised only by its byte width (1, 2 or 4), not by profile.
+//! arrays through the `PacketFormat` table. One generic kernel reads every profile: each
+//! field is a 4-byte load at its table offset, masked and scaled; only the presence of a
+//! second return is a compile-time switch.
 
 use crate::format::{Field, PacketFormat};
 use crate::frame::LidarFrame;
 
-/// Integer types a pixel field lands in.
-trait FromRaw: Copy {
-    fn from_raw(v: u32) -> Self;
-}
-
-impl FromRaw for u32 {
-    #[inline(always)]
-    fn from_raw(v: u32) -> u32 {
-        v
-    }
-}
-
-impl FromRaw for u16 {
-    #[inline(always)]
-    fn from_raw(v: u32) -> u16 {
-        v as u16
-    }
-}
-
-/// Little-endian read of N <= 4 bytes.
-#[inline(always)]
-fn read_le<const N: usize>(bytes: &[u8]) -> u32 {
-    let mut le = [0u8; 4];
-    le[..N].copy_from_slice(&bytes[..N]);
-    u32::from_le_bytes(le)
-}
-
-/// One field of every pixel of the packet into `dst` (row-major, `w` columns).
-/// `mids[c]` is the frame column of packet column c, already checked `< w`.
-#[inline(always)]
-fn scatter_n<T: FromRaw, const N: usize>(
-    pkt: &[u8],
-    fmt: &PacketFormat,
-    f: Field,
-    mids: &[usize],
-    dst: &mut [T],
-) {
-    let (h, ps, w) = (fmt.pixels_per_column, fmt.pixel_size, fmt.columns_per_frame);
-    let (shift, mask, up) = (u32::from(f.shift), f.mask as u32, u32::from(f.upshift));
-    for (c, &mid) in mids.iter().enumerate() {
-        let start = fmt.pixel_offset(c, 0);
-        let Some(pixels) = pkt.get(start..start + h * ps) else {
-            return;
-        };
-        let Some(column) = dst.get_mut(mid..) else {
-            return;
-        };
-        for (px, out) in pixels.chunks_exact(ps).zip(column.iter_mut().step_by(w)) {
-            let raw = read_le::<N>(&px[f.offset..]);
-            *out = T::from_raw(((raw >> shift) & mask) << up);
-        }
-    }
-}
-
-fn scatter<T: FromRaw>(pkt: &[u8], fmt: &PacketFormat, f: Field, mids: &[usize], dst: &mut [T]) {
-    // Fields of a pixel never straddle the pixel block; the table guarantees it, and
-    // `chunks_exact` slicing would otherwise only skip (never panic) via the offset check.
-    if f.offset + usize::from(f.width) > fmt.pixel_size {
-        return;
-    }
-    match f.width {
-        1 => scatter_n::<T, 1>(pkt, fmt, f, mids, dst),
-        2 => scatter_n::<T, 2>(pkt, fmt, f, mids, dst),
-        4 => scatter_n::<T, 4>(pkt, fmt, f, mids, dst),
-        3 => scatter_n::<T, 3>(pkt, fmt, f, mids, dst),
-        _ => {}
-    }
+/// Reusable per-packet staging tiles (row-major H x columns_per_packet per field).
+#[derive(Debug, Default)]
+pub(crate) struct Scratch {
+    u32s: Vec<u32>,
+    u16s: Vec<u16>,
 }
 
 /// Writes the pixel fields and per-column time/validity of `pkt` into `frame`.
 /// `pkt` has been size-checked against `fmt` and `mids` validated against the frame width.
-pub(crate) fn write_packet(pkt: &[u8], fmt: &PacketFormat, mids: &[usize], frame: &mut LidarFrame) {
+pub(crate) fn write_packet(
+    pkt: &[u8],
+    fmt: &PacketFormat,
+    mids: &[usize],
+    frame: &mut LidarFrame,
+    scratch: &mut Scratch,
+) {
     let cl = &fmt.column;
     for (c, &mid) in mids.iter().enumerate() {
         let base = fmt.column_offset(c);
@@ -88,20 +33,289 @@ pub(crate) fn write_packet(pkt: &[u8], fmt: &PacketFormat, mids: &[usize], frame
             *valid = cl.status.read(pkt, base) & 1 == 1;
         }
     }
+    if !fused(pkt, fmt, mids, frame, scratch) {
+        per_pixel(pkt, fmt, mids, frame);
+    }
+}
+
+/// Reference path for packets the fast path declines (columns not consecutive in the
+/// frame): every field of every pixel through `Field::read`, bounds-checked.
+fn per_pixel(pkt: &[u8], fmt: &PacketFormat, mids: &[usize], frame: &mut LidarFrame) {
+    let (h, w) = (fmt.pixels_per_column, fmt.columns_per_frame);
     let p = &fmt.pixel;
-    scatter(pkt, fmt, p.range, mids, &mut frame.range_mm);
-    scatter(pkt, fmt, p.reflectivity, mids, &mut frame.reflectivity);
-    scatter(pkt, fmt, p.near_ir, mids, &mut frame.near_ir);
-    if let Some(f) = p.signal {
-        scatter(pkt, fmt, f, mids, &mut frame.signal);
+    fn put<T: TryFrom<u64> + Copy>(
+        dst: &mut [T],
+        i: usize,
+        f: Option<Field>,
+        pkt: &[u8],
+        b: usize,
+    ) {
+        if let (Some(f), Some(o)) = (f, dst.get_mut(i))
+            && let Ok(v) = T::try_from(f.read(pkt, b))
+        {
+            *o = v;
+        }
     }
-    if let Some(f) = p.range2 {
-        scatter(pkt, fmt, f, mids, &mut frame.range2_mm);
+    for (c, &mid) in mids.iter().enumerate() {
+        for row in 0..h {
+            let b = fmt.pixel_offset(c, row);
+            let i = row * w + mid;
+            put(&mut frame.range_mm, i, Some(p.range), pkt, b);
+            put(&mut frame.reflectivity, i, Some(p.reflectivity), pkt, b);
+            put(&mut frame.near_ir, i, Some(p.near_ir), pkt, b);
+            put(&mut frame.signal, i, p.signal, pkt, b);
+            put(&mut frame.range2_mm, i, p.range2, pkt, b);
+            put(&mut frame.reflectivity2, i, p.reflectivity2, pkt, b);
+            put(&mut frame.signal2, i, p.signal2, pkt, b);
+        }
     }
-    if let Some(f) = p.reflectivity2 {
-        scatter(pkt, fmt, f, mids, &mut frame.reflectivity2);
+}
+
+/// A field as a 32-bit load: `(u32 at offset & mask) * 2^upshift`. Every field is at most
+/// 4 bytes, byte-aligned, and a packet always has at least 3 bytes after its last pixel (a
+/// footer or the LEGACY column status), so one unaligned u32 load serves all widths.
+#[derive(Clone, Copy)]
+struct Load {
+    offset: usize,
+    mask: u32,
+    /// 1 << upshift: a multiply needs no shift-count register.
+    scale: u32,
+}
+
+impl Load {
+    fn new(f: Field) -> Load {
+        let width_mask = if f.width >= 4 {
+            u32::MAX
+        } else {
+            (1u32 << (8 * u32::from(f.width))) - 1
+        };
+        Load {
+            offset: f.offset,
+            mask: (f.mask as u32) & width_mask,
+            // Opaque to the optimiser, so the kernel multiplies (one instruction with a
+            // memory operand) instead of turning it back into a variable shift, which on
+            // x86 needs the count moved into CL before every use.
+            scale: std::hint::black_box(1 << f.upshift.min(31)),
+        }
     }
-    if let Some(f) = p.signal2 {
-        scatter(pkt, fmt, f, mids, &mut frame.signal2);
+
+    /// A field the profile lacks: reads as 0.
+    fn none() -> Load {
+        Load {
+            offset: 0,
+            mask: 0,
+            scale: 0,
+        }
+    }
+
+    /// The field of the pixel starting at `buf[at]`.
+    ///
+    /// # Safety
+    /// `at + self.offset + 4 <= buf.len()`.
+    #[inline(always)]
+    unsafe fn get_at(&self, buf: &[u8], at: usize) -> u32 {
+        // SAFETY: in bounds by the caller's contract; `read_unaligned` has no alignment need.
+        let raw = unsafe {
+            buf.as_ptr()
+                .add(at + self.offset)
+                .cast::<[u8; 4]>()
+                .read_unaligned()
+        };
+        (u32::from_le_bytes(raw) & self.mask).wrapping_mul(self.scale)
+    }
+}
+
+struct Loads {
+    range: Load,
+    refl: Load,
+    nir: Load,
+    signal: Load,
+    range2: Load,
+    refl2: Load,
+    sig2: Load,
+}
+
+struct Tiles<'a> {
+    range: &'a mut [u32],
+    refl: &'a mut [u16],
+    nir: &'a mut [u16],
+    signal: &'a mut [u16],
+    range2: &'a mut [u32],
+    refl2: &'a mut [u16],
+    sig2: &'a mut [u16],
+}
+
+/// All pixel fields in one pass over the packet in memory order (column by column, pixel by
+/// pixel, which the hardware prefetcher streams), into per-field row-major tiles of H x n
+/// that stay in L1; then each tile row goes to its image row as one contiguous run. Writing
+/// the image column by column instead strides a whole image row per pixel (cache-set
+/// aliasing and a TLB miss each). Returns false, writing nothing, when the packet's columns
+/// are not consecutive in the frame or the table has a field the one-load form cannot read.
+fn fused(
+    pkt: &[u8],
+    fmt: &PacketFormat,
+    mids: &[usize],
+    frame: &mut LidarFrame,
+    t: &mut Scratch,
+) -> bool {
+    let (h, ps, w) = (fmt.pixels_per_column, fmt.pixel_size, fmt.columns_per_frame);
+    let n = mids.len();
+    let m0 = mids.first().copied().unwrap_or(0);
+    if n == 0 || h == 0 || m0 + n > w || !mids.windows(2).all(|p| p[1] == p[0] + 1) {
+        return false;
+    }
+    let p = &fmt.pixel;
+    let fields = [
+        Some(p.range),
+        Some(p.reflectivity),
+        Some(p.near_ir),
+        p.signal,
+        p.range2,
+        p.reflectivity2,
+        p.signal2,
+    ];
+    if fields
+        .iter()
+        .flatten()
+        .any(|f| f.shift != 0 || f.width > 4 || f.offset >= ps)
+    {
+        return false;
+    }
+    let npx = w * h;
+    let dual = p.range2.is_some();
+    let has_signal2 = p.signal2.is_some();
+    let sizes_ok = frame.range_mm.len() == npx
+        && frame.reflectivity.len() == npx
+        && frame.near_ir.len() == npx
+        && frame.signal.len() == npx
+        && (!dual || (frame.range2_mm.len() == npx && frame.reflectivity2.len() == npx))
+        && (!has_signal2 || frame.signal2.len() == npx);
+    if !sizes_ok || fmt.pixel_offset(n - 1, h - 1) + ps + 3 > pkt.len() {
+        return false;
+    }
+    let loads = Loads {
+        range: Load::new(p.range),
+        refl: Load::new(p.reflectivity),
+        nir: Load::new(p.near_ir),
+        signal: p.signal.map_or(Load::none(), Load::new),
+        range2: p.range2.map_or(Load::none(), Load::new),
+        refl2: p.reflectivity2.map_or(Load::none(), Load::new),
+        sig2: p.signal2.map_or(Load::none(), Load::new),
+    };
+    let tile = n * h;
+    t.u32s.resize(2 * tile, 0);
+    t.u16s.resize(5 * tile, 0);
+    let (range, range2) = t.u32s.split_at_mut(tile);
+    let (refl, rest) = t.u16s.split_at_mut(tile);
+    let (nir, rest) = rest.split_at_mut(tile);
+    let (signal, rest) = rest.split_at_mut(tile);
+    let (refl2, sig2) = rest.split_at_mut(tile);
+    let mut tiles = Tiles {
+        range,
+        refl,
+        nir,
+        signal,
+        range2,
+        refl2,
+        sig2,
+    };
+    // Constant pixel size and packet width let the compiler fold the strides; other shapes
+    // take the same kernel with runtime strides.
+    let filled = match (dual, ps, n) {
+        (false, 4, 16) => fill_tiles::<false, 4, 16>(pkt, fmt, &loads, &mut tiles),
+        (false, 12, 16) => fill_tiles::<false, 12, 16>(pkt, fmt, &loads, &mut tiles),
+        (true, 8, 16) => fill_tiles::<true, 8, 16>(pkt, fmt, &loads, &mut tiles),
+        (true, 16, 16) => fill_tiles::<true, 16, 16>(pkt, fmt, &loads, &mut tiles),
+        (false, _, _) => fill_tiles::<false, 0, 0>(pkt, fmt, &loads, &mut tiles),
+        (true, _, _) => fill_tiles::<true, 0, 0>(pkt, fmt, &loads, &mut tiles),
+    };
+    if !filled {
+        return false;
+    }
+    rows_out(tiles.range, n, w, m0, &mut frame.range_mm);
+    rows_out(tiles.refl, n, w, m0, &mut frame.reflectivity);
+    rows_out(tiles.nir, n, w, m0, &mut frame.near_ir);
+    rows_out(tiles.signal, n, w, m0, &mut frame.signal);
+    if dual {
+        rows_out(tiles.range2, n, w, m0, &mut frame.range2_mm);
+        rows_out(tiles.refl2, n, w, m0, &mut frame.reflectivity2);
+        if has_signal2 {
+            rows_out(tiles.sig2, n, w, m0, &mut frame.signal2);
+        }
+    }
+    true
+}
+
+/// Stage 1 of `fused`: the packet in memory order into the row-major tiles (index
+/// row * n + col). `DUAL` selects whether second-return fields exist; `PS` and `N` are the
+/// pixel size and columns per packet when known at compile time (0 = read from `fmt`).
+#[inline(always)]
+fn fill_tiles<const DUAL: bool, const PS: usize, const N: usize>(
+    pkt: &[u8],
+    fmt: &PacketFormat,
+    l: &Loads,
+    t: &mut Tiles<'_>,
+) -> bool {
+    let h = fmt.pixels_per_column;
+    let ps = if PS == 0 { fmt.pixel_size } else { PS };
+    let n = if N == 0 { fmt.columns_per_packet } else { N };
+    let tile = n * h;
+    if ps != fmt.pixel_size
+        || n != fmt.columns_per_packet
+        || t.range.len() < tile
+        || t.refl.len() < tile
+        || t.nir.len() < tile
+        || t.signal.len() < tile
+        || (DUAL && (t.range2.len() < tile || t.refl2.len() < tile || t.sig2.len() < tile))
+        || fmt.pixel_offset(n.saturating_sub(1), h.saturating_sub(1)) + ps + 3 > pkt.len()
+        || [l.range, l.refl, l.nir, l.signal, l.range2, l.refl2, l.sig2]
+            .iter()
+            .any(|f| f.offset >= ps)
+    {
+        return false;
+    }
+    for c in 0..n {
+        let start = fmt.pixel_offset(c, 0);
+        // h pixels plus the 3 bytes a 4-byte load of the last field may reach past them.
+        let Some(col) = pkt.get(start..start + h * ps + 3) else {
+            return false;
+        };
+        for row in 0..h {
+            let at = row * ps;
+            let i = row * n + c;
+            // SAFETY: `col` holds h * ps + 3 bytes and every field offset is < ps (checked
+            // above), so each 4-byte load at `at + offset` lies inside `col`; `i` <
+            // n * h <= every tile's length (checked above). Unchecked because the bounds
+            // checks of safe indexing (8 per pixel) were half of this loop's cost.
+            unsafe {
+                *t.range.get_unchecked_mut(i) = l.range.get_at(col, at);
+                *t.refl.get_unchecked_mut(i) = l.refl.get_at(col, at) as u16;
+                *t.nir.get_unchecked_mut(i) = l.nir.get_at(col, at) as u16;
+                *t.signal.get_unchecked_mut(i) = l.signal.get_at(col, at) as u16;
+                if DUAL {
+                    *t.range2.get_unchecked_mut(i) = l.range2.get_at(col, at);
+                    *t.refl2.get_unchecked_mut(i) = l.refl2.get_at(col, at) as u16;
+                    *t.sig2.get_unchecked_mut(i) = l.sig2.get_at(col, at) as u16;
+                }
+            }
+        }
+    }
+    true
+}
+
+/// Stage 2 of `fused`: tile rows into image rows.
+fn rows_out<T: Copy>(tile: &[T], n: usize, w: usize, m0: usize, dst: &mut [T]) {
+    const RUN: usize = 16;
+    for (src, out) in tile.chunks_exact(n).zip(dst.chunks_exact_mut(w)) {
+        let out = &mut out[m0..m0 + n];
+        // 16 columns per packet in every firmware: a fixed-size copy is a few vector moves
+        // instead of a memmove call per row.
+        match (
+            <&mut [T; RUN]>::try_from(&mut *out),
+            <&[T; RUN]>::try_from(src),
+        ) {
+            (Ok(o), Ok(s)) => *o = *s,
+            _ => out.copy_from_slice(src),
+        }
     }
 }

@@ -149,25 +149,36 @@ impl XyzLut {
     }
 }
 
-/// One image row: three passes (one per axis) so each loop body is a handful of
-/// multiply-adds and a select over equal-length slices, which the compiler vectorises.
+/// One image row, all three axes per point: the range is converted once and the column's
+/// cos/sin are shared by the axes. Straight-line multiply-adds and a select over
+/// equal-length slices, which the compiler vectorises.
 #[inline]
 fn compute_row(
     range: &[u32],
-    out: [&mut [f32]; 3],
+    [xo, yo, zo]: [&mut [f32]; 3],
     (cos, sin): (&[f32], &[f32]),
-    off: [&[f32]; 3],
+    [ox, oy, oz]: [&[f32]; 3],
     (pc, ps, pz): ([f32; 3], [f32; 3], [f32; 3]),
     n_m: f32,
 ) {
     const MM: f32 = 0.001;
-    for (k, o) in out.into_iter().enumerate() {
-        let (a, b, c0) = (pc[k], ps[k], pz[k]);
-        let off = off[k];
-        for ((((dst, &r), &c), &s), &ok) in o.iter_mut().zip(range).zip(cos).zip(sin).zip(off) {
-            let d = c * a + s * b + c0;
-            let p = (r as f32 * MM - n_m) * d + ok;
-            *dst = if r == 0 { f32::NAN } else { p };
-        }
+    const NAN_BITS: u32 = 0x7FC0_0000;
+    let w = range.len();
+    let (xo, yo, zo) = (&mut xo[..w], &mut yo[..w], &mut zo[..w]);
+    let (cos, sin, ox, oy, oz) = (&cos[..w], &sin[..w], &ox[..w], &oy[..w], &oz[..w]);
+    for v in 0..w {
+        let r = range[v];
+        // Ranges are at most 20 bits; through i32 the conversion is one instruction.
+        let t = (r as i32) as f32 * MM - n_m;
+        let (c, s) = (cos[v], sin[v]);
+        let x = t * (c * pc[0] + s * ps[0] + pz[0]) + ox[v];
+        let y = t * (c * pc[1] + s * ps[1] + pz[1]) + oy[v];
+        let z = t * (c * pc[2] + s * ps[2] + pz[2]) + oz[v];
+        // No return -> NaN, branch-free (OR-ing a quiet-NaN pattern makes any float NaN), so
+        // the loop vectorises instead of branching per point.
+        let nan = u32::from(r == 0).wrapping_neg() & NAN_BITS;
+        xo[v] = f32::from_bits(x.to_bits() | nan);
+        yo[v] = f32::from_bits(y.to_bits() | nan);
+        zo[v] = f32::from_bits(z.to_bits() | nan);
     }
 }
