@@ -58,8 +58,13 @@ impl PcdWriter {
         check_len("near_ir", scan.near_ir.len(), n)?;
         check_len("t_rel_ns", scan.t_rel_ns.len(), n)?;
 
-        let what = format!("scan sensor={} frame_id={}", scan.sensor, scan.frame_id);
-        self.header(&what, &scan.stamp, SCAN_FIELDS, scan.width, scan.height);
+        self.header(
+            format_args!("scan sensor={} frame_id={}", scan.sensor, scan.frame_id),
+            &scan.stamp,
+            SCAN_FIELDS,
+            scan.width,
+            scan.height,
+        );
         let body = self.body(n, SCAN_POINT_SIZE);
         let (x, y, z) = (&scan.x[..n], &scan.y[..n], &scan.z[..n]);
         let (range, t) = (&scan.range_mm[..n], &scan.t_rel_ns[..n]);
@@ -95,8 +100,13 @@ impl PcdWriter {
         check_len("source", frame.source.len(), n)?;
         check_len("mask", frame.mask.len(), n)?;
 
-        let what = format!("fused seq={}", frame.seq);
-        self.header(&what, &frame.stamp, FUSED_FIELDS, frame.width, frame.height);
+        self.header(
+            format_args!("fused seq={}", frame.seq),
+            &frame.stamp,
+            FUSED_FIELDS,
+            frame.width,
+            frame.height,
+        );
         let body = self.body(n, FUSED_POINT_SIZE);
         let (x, y, z, range) = (
             &frame.x[..n],
@@ -157,7 +167,14 @@ impl PcdWriter {
         write_atomic(path, bytes)
     }
 
-    fn header(&mut self, what: &str, stamp: &Stamp, fields: &str, width: usize, height: usize) {
+    fn header(
+        &mut self,
+        what: std::fmt::Arguments<'_>,
+        stamp: &Stamp,
+        fields: &str,
+        width: usize,
+        height: usize,
+    ) {
         self.buf.clear();
         // Writing into a Vec cannot fail.
         let _ = write!(

@@ -2,8 +2,9 @@
 //! columns (rows optionally repeated so a 64-row strip is visible), black where empty.
 //!
 //! - Range, [`RangeStyle::Turbo`] (default): 8-bit RGB, Turbo colour map at
-//!   `sqrt(range / range_max_m)`, so the near field, where most returns are, gets most of the
-//!   colours: dark blue near, green ~25 % of max, red far; black = no return.
+//!   `ln(1 + range) / ln(1 + range_max_m)`: equal colour steps for equal range ratios, so an
+//!   indoor scene (median ~2 m) and a street (~20 m) both use the map. At 120 m: 1 m dark
+//!   blue, 3 m blue, 10 m green, 30 m orange, 120 m dark red; black = no return.
 //!   [`RangeStyle::Gray16`]: 16-bit grey `round(range / range_max_m * 65535)` clamped to
 //!   1..=65535, 0 = no return, for tools that want the number back (1.8 mm steps at 120 m).
 //! - Intensity: 8-bit grey of one channel, `ln(1 + v)` stretched between the 1st and 99th
@@ -65,7 +66,7 @@ impl Default for PngOptions {
     }
 }
 
-/// One channel as the renderer reads it; `None` from [`Self::get`] means "draw black".
+/// One channel as the renderer reads it; `None` from `get` means "draw black".
 struct Plane<'a> {
     height: usize,
     width: usize,
@@ -114,6 +115,9 @@ impl Plane<'_> {
 pub struct PngRenderer {
     options: PngOptions,
     turbo: Box<[[u8; 3]; 256]>,
+    /// `ln(1 + intensity)` per pixel, NaN where invalid.
+    levels: Vec<f32>,
+    /// The valid levels, reordered by the percentile selection.
     scratch: Vec<f32>,
     canvas: Canvas,
 }
@@ -130,6 +134,7 @@ impl PngRenderer {
         Self {
             options,
             turbo: Box::new(std::array::from_fn(|i| turbo(i as f32 / 255.0))),
+            levels: Vec::new(),
             scratch: Vec::new(),
             canvas: Canvas::default(),
         }
@@ -224,13 +229,13 @@ impl PngRenderer {
 
     fn range(&mut self, plane: &Plane<'_>) -> Result<&[u8], EncodeError> {
         let max = self.options.range_max_m;
+        let log_max = max.max(f32::MIN_POSITIVE).ln_1p();
         let turbo = &self.turbo;
         match self.options.range_style {
             RangeStyle::Turbo => {
                 self.canvas
-                    .draw(plane, &self.options, ColorType::Rgb, BitDepth::Eight, |r| {
-                        let at = (r / max).clamp(0.0, 1.0).sqrt();
-                        turbo[(at * 255.0).round() as usize]
+                    .draw(plane, &self.options, ColorType::Rgb, BitDepth::Eight, |i| {
+                        plane.get(i).map(|r| turbo[turbo_index(r, log_max)])
                     })
             }
             RangeStyle::Gray16 => self.canvas.draw(
@@ -238,32 +243,35 @@ impl PngRenderer {
                 &self.options,
                 ColorType::Grayscale,
                 BitDepth::Sixteen,
-                |r| gray16(r, max).to_be_bytes(),
+                |i| plane.get(i).map(|r| gray16(r, max).to_be_bytes()),
             ),
         }
     }
 
     fn intensity(&mut self, plane: &Plane<'_>) -> Result<&[u8], EncodeError> {
+        let n = plane.height * plane.width;
+        self.levels.clear();
+        self.levels
+            .extend((0..n).map(|i| plane.get(i).map_or(f32::NAN, |v| v.max(0.0).ln_1p())));
         self.scratch.clear();
-        self.scratch.extend(
-            (0..plane.height * plane.width)
-                .filter_map(|i| plane.get(i))
-                .map(|v| v.max(0.0).ln_1p()),
-        );
+        self.scratch
+            .extend(self.levels.iter().copied().filter(|l| !l.is_nan()));
         let (lo_pct, hi_pct) = self.options.intensity_percentiles;
         let lo = percentile(&mut self.scratch, lo_pct);
         let hi = percentile(&mut self.scratch, hi_pct);
         // A flat frame has no contrast to stretch: show its pixels bright rather than divide by 0.
         let span = if hi > lo { hi - lo } else { 1.0 };
         let lo = if hi > lo { lo } else { hi - 1.0 };
+        let levels = &self.levels;
         self.canvas.draw(
             plane,
             &self.options,
             ColorType::Grayscale,
             BitDepth::Eight,
-            |v| {
-                let t = ((v.max(0.0).ln_1p() - lo) / span).clamp(0.0, 1.0);
-                [1 + (t * 254.0).round() as u8]
+            |i| {
+                let level = levels[i];
+                let t = ((level - lo) / span).clamp(0.0, 1.0);
+                (!level.is_nan()).then(|| [1 + (t * 254.0).round() as u8])
             },
         )
     }
@@ -277,7 +285,7 @@ impl Canvas {
         options: &PngOptions,
         color: ColorType,
         depth: BitDepth,
-        paint: impl Fn(f32) -> [u8; N],
+        paint: impl Fn(usize) -> Option<[u8; N]>,
     ) -> Result<&[u8], EncodeError> {
         let (height, width) = (plane.height, plane.width);
         let repeat = options.row_repeat.max(1) as usize;
@@ -300,8 +308,7 @@ impl Canvas {
             let start = self.pixels.len();
             for col in 0..width {
                 let i = row * width + col;
-                self.pixels
-                    .extend_from_slice(&plane.get(i).map_or([0; N], &paint));
+                self.pixels.extend_from_slice(&paint(i).unwrap_or([0; N]));
             }
             for _ in 1..repeat {
                 self.pixels.extend_from_within(start..start + row_bytes);
@@ -328,6 +335,11 @@ impl Canvas {
         writer.finish()?;
         Ok(&self.out)
     }
+}
+
+/// Entry of the 256-colour map for a return at `range_m`, `log_max = ln(1 + range_max_m)`.
+fn turbo_index(range_m: f32, log_max: f32) -> usize {
+    ((range_m.max(0.0).ln_1p() / log_max).clamp(0.0, 1.0) * 255.0).round() as usize
 }
 
 /// The 16-bit grey of a return at `range_m`; 0 is kept for "no return".
@@ -451,8 +463,11 @@ mod tests {
         let at = |i: usize| [img.data[3 * i], img.data[3 * i + 1], img.data[3 * i + 2]];
         assert_eq!(at(0), [0, 0, 0]);
         let r = frame.range_m[13];
-        let expected = turbo(((r / 120.0).sqrt() * 255.0).round() / 255.0);
-        assert_eq!(at(13), expected);
+        let index = ((r.ln_1p() / 120f32.ln_1p()) * 255.0).round() as usize;
+        assert_eq!(turbo_index(r, 120f32.ln_1p()), index);
+        assert_eq!(at(13), turbo(index as f32 / 255.0));
+        // 10 m sits in the middle of the map at 120 m (ln 11 / ln 121 = 1/2).
+        assert!((127..=128).contains(&turbo_index(10.0, 120f32.ln_1p())));
         // Turbo runs from dark blue to dark red.
         let (near, far) = (turbo(0.05), turbo(0.95));
         assert!(near[2] > near[0] && far[0] > far[2], "{near:?} {far:?}");

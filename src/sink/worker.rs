@@ -60,7 +60,8 @@ pub struct SpawnError {
     pub source: std::io::Error,
 }
 
-/// A sink running on its own thread; see the module docs.
+/// A sink running on its own thread; see the module docs. Dropping it closes it like
+/// [`SinkWorker::close`] (drains the queue and joins the thread).
 #[derive(Debug)]
 pub struct SinkWorker {
     name: String,
