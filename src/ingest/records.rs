@@ -520,6 +520,100 @@ mod tests {
         assert_eq!(ticks_to_ns(5, 127), None);
     }
 
+    /// Hands out at most 7 bytes per read, so that every refill path is taken.
+    struct Trickle<'a>(&'a [u8]);
+
+    impl Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+            let n = buf.len().min(7).min(self.0.len());
+            buf[..n].copy_from_slice(&self.0[..n]);
+            self.0 = &self.0[n..];
+            Ok(n)
+        }
+    }
+
+    fn pcap(header: pcap_file::pcap::PcapHeader, frames: &[(u64, Vec<u8>)]) -> Vec<u8> {
+        use pcap_file::pcap::{PcapPacket, PcapWriter};
+        let mut w = PcapWriter::with_header(Vec::new(), header).unwrap();
+        for (ns, data) in frames {
+            let p = PcapPacket::new(
+                std::time::Duration::from_nanos(*ns),
+                data.len() as u32,
+                data,
+            );
+            w.write_packet(&p).unwrap();
+        }
+        w.into_writer()
+    }
+
+    #[test]
+    fn big_endian_nanosecond_pcap_with_a_record_larger_than_the_buffer() {
+        let header = pcap_file::pcap::PcapHeader {
+            endianness: Endianness::Big,
+            ts_resolution: TsResolution::NanoSecond,
+            snaplen: 4 << 20,
+            ..Default::default()
+        };
+        let big: Vec<u8> = (0..(3 << 20)).map(|i: u32| i as u8).collect();
+        let t = 1_700_000_000_123_456_789;
+        let bytes = pcap(header, &[(t, vec![1, 2, 3]), (t + 1, big.clone())]);
+        let mut r = RecordReader::new(Trickle(&bytes)).unwrap();
+        assert_eq!(r.format(), CaptureFormat::Pcap);
+        let a = r.next_record().unwrap().unwrap();
+        assert_eq!((a.number, a.offset, a.data), (1, 24, &[1u8, 2, 3][..]));
+        assert_eq!(a.time, Timestamp::from_unix_utc_ns(t as i64));
+        assert_eq!(a.linktype, 1);
+        let b = r.next_record().unwrap().unwrap();
+        assert_eq!((b.number, b.offset), (2, 24 + 16 + 3));
+        assert!(b.data == &big[..]);
+        assert!(r.next_record().is_none());
+        assert_eq!(r.bytes_consumed(), bytes.len() as u64);
+    }
+
+    #[test]
+    fn bad_pcapng_block_is_skipped_and_counted() {
+        use pcap_file::pcapng::PcapNgWriter;
+        use pcap_file::pcapng::blocks::interface_description::InterfaceDescriptionBlock;
+        let mut w = PcapNgWriter::new(Vec::new()).unwrap();
+        let idb = InterfaceDescriptionBlock::new(pcap_file::DataLink::RAW, 0xffff);
+        w.write_pcapng_block(idb).unwrap();
+        let mut bytes = w.into_inner();
+        let epb = |cap_len: u32, data: &[u8]| {
+            let total = 32 + data.len() as u32;
+            let mut b = Vec::new();
+            for v in [6, total, 0, 0, 1_000_000, cap_len, data.len() as u32] {
+                b.extend_from_slice(&u32::to_le_bytes(v));
+            }
+            b.extend_from_slice(data);
+            b.extend_from_slice(&total.to_le_bytes());
+            b
+        };
+        let bad_at = bytes.len() as u64;
+        bytes.extend(epb(1000, &[9; 4])); // claims more data than the block holds
+        bytes.extend(epb(4, &[7; 4]));
+        assert!(
+            Endianness::native() == Endianness::Little,
+            "test writes little-endian blocks"
+        );
+        let mut r = RecordReader::new(&bytes[..]).unwrap();
+        let rec = r.next_record().unwrap().unwrap();
+        assert_eq!(
+            (rec.number, rec.offset, rec.data),
+            (1, bad_at + 36, &[7u8; 4][..])
+        );
+        assert_eq!(rec.time, Timestamp::from_unix_utc_ns(1_000_000_000));
+        assert_eq!(rec.linktype, 101);
+        assert!(r.next_record().is_none());
+        assert_eq!(r.stats().malformed, 1);
+        // A block length that is not a multiple of 4 cannot be skipped: framing error.
+        let mut broken = bytes[..bad_at as usize].to_vec();
+        broken.extend_from_slice(&[6, 0, 0, 0, 13, 0, 0, 0, 0, 0, 0, 0, 0]);
+        let mut r = RecordReader::new(&broken[..]).unwrap();
+        let e = r.next_record().unwrap().unwrap_err();
+        assert!(matches!(e, RecordError::Framing { .. }));
+        assert_eq!(e.offset(), bad_at);
+    }
+
     #[test]
     fn unknown_magic_and_short_file() {
         let e = RecordReader::new(&b"GIF89a.........................."[..]).err();

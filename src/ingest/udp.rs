@@ -14,8 +14,8 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use socket2::{Domain, Protocol, SockAddr, Socket, Type};
 use tokio::io::Interest;
 
-use super::Datagram;
 use super::sink::DatagramSink;
+use super::{Datagram, DatagramOrigin};
 use crate::time::Timestamp;
 
 /// Large enough for any UDP payload over IPv4 or IPv6 (without jumbograms).
@@ -162,6 +162,11 @@ impl UdpReceiver {
 
     pub fn local_addr(&self) -> SocketAddr {
         self.local
+    }
+
+    /// What this receiver's datagrams name as their origin.
+    pub fn origin(&self) -> DatagramOrigin {
+        DatagramOrigin::Live { local: self.local }
     }
 
     /// Receive buffer the kernel granted, as it reports it (Linux doubles the request to
