@@ -1,7 +1,9 @@
 //! Frame assembly (ouster.md section 6.3, after the SDK's FrameBatcher): packets in, whole
 //! `LidarFrame`s out. Column index = measurement_id; frame_id compared modulo 2^16 (2^32
 //! FUSA); a frame is released as soon as every packet covering the column window arrived,
-//! otherwise when a later frame starts; an init_id change is a sensor restart.
+//! otherwise when a later frame starts (after up to `REORDER_DEPTH` of its packets were held
+//! back in case the current frame's stragglers still come); an init_id change is a sensor
+//! restart, which releases everything in flight.
 
 use std::collections::VecDeque;
 
