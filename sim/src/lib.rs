@@ -4,7 +4,8 @@
 //! the [`sensor::World`]; sensor models ([`ouster`]) fire rays at their own firing times,
 //! stamp them with their own [`clock`] and encode real packets with the driver crates;
 //! [`simulation::Simulation`] merges the streams lazily in host arrival order; [`output`]
-//! writes them to pcap or streams them over UDP; [`truth`] records what really happened.
+//! writes them to pcap or streams them over UDP; [`truth`] records what really happened;
+//! [`http_sensor`] fakes the Ouster HTTP configuration API.
 //! Call order: `SimConfig` -> `Simulation::new` -> `packets()` / `truth()` -> output.
 
 pub mod clock;

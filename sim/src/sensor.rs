@@ -85,6 +85,8 @@ pub trait SensorModel: Send + Sync {
     fn metadata_json(&self) -> Option<String>;
     /// Source IPv4 address used when the stream is written as a capture.
     fn source_ip(&self) -> [u8; 4];
+    /// Destination UDP port of its data stream (from its metadata).
+    fn udp_port(&self) -> u16;
     /// Ground truth of this sensor over `[0, duration_s)`.
     fn truth(&self, world: &World, duration_s: f64) -> SensorTruth;
     /// Packets sent in `[0, duration_s)`, in send order. `index` is the sensor's position

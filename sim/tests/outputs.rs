@@ -249,3 +249,16 @@ fn live_stream_stops_when_asked() {
     assert!(report.wall_s < 5.0, "{report:?}");
     assert!(report.packets_sent > 0 && report.packets_sent < 30 * 2560);
 }
+
+#[test]
+fn loopback_targets_use_each_sensors_metadata_port() {
+    let sim = Simulation::new(SimConfig::dual_os1_32_demo(), 0.1).unwrap();
+    let t = twinfuse_sim::output::loopback_targets(&sim);
+    assert_eq!(
+        t,
+        vec![
+            "127.0.0.1:7502".parse().unwrap(),
+            "127.0.0.1:7504".parse::<SocketAddr>().unwrap()
+        ]
+    );
+}

@@ -281,6 +281,9 @@ impl SensorModel for OusterSim {
     fn source_ip(&self) -> [u8; 4] {
         self.config.source_ip
     }
+    fn udp_port(&self) -> u16 {
+        self.config.udp_port_lidar
+    }
     fn truth(&self, world: &World, duration_s: f64) -> SensorTruth {
         stream::truth(self, world, duration_s)
     }

@@ -130,6 +130,14 @@ impl LiveStreamer {
     }
 }
 
+/// 127.0.0.1 at each sensor's own metadata port: what a daemon on this host listens to.
+pub fn loopback_targets(sim: &Simulation) -> Vec<SocketAddr> {
+    sim.sensors()
+        .iter()
+        .map(|s| SocketAddr::from(([127, 0, 0, 1], s.udp_port())))
+        .collect()
+}
+
 /// Simulates `duration_s` of `config` and streams it live to `targets` (one per sensor)
 /// at `speed` x real time until done or `stop` is set.
 pub fn stream_live(

@@ -6,7 +6,7 @@ mod live;
 mod pcap;
 
 pub use frames::{Endpoints, build_frames, mac_for};
-pub use live::{LiveReport, LiveStreamer, stream_live};
+pub use live::{LiveReport, LiveStreamer, loopback_targets, stream_live};
 pub use pcap::{PcapOptions, write_pcap, write_pcap_with};
 
 use std::path::{Path, PathBuf};

@@ -3,8 +3,9 @@
 
 use super::shapes::{Bound, Ray};
 
-/// Cell edge in metres: about the spacing of street furniture, so a cell holds few objects.
-const CELL_M: f64 = 3.0;
+/// Cell edge in metres: fastest of 2-8 m on the street scene (examples/throughput): finer
+/// cells cost more walking steps than they save in exact tests.
+const CELL_M: f64 = 5.0;
 
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Grid {

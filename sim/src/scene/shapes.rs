@@ -1,5 +1,5 @@
-//! Convex analytic primitives (yawed boxes, vertical cylinders) with exact ray intersection
-//! and a cheap 2D bounding-circle test used as the scene's broad phase.
+//! Convex analytic primitives (yawed boxes, vertical cylinders) with exact ray intersection,
+//! and a cheap 2D bounding-circle test that culls moving objects before the exact test.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
