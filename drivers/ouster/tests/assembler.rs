@@ -38,7 +38,7 @@ impl Sensor {
         };
         let p = &self.fmt.pixel;
         let seed = (frame_id as u64) * 7 + row as u64 * 131 + col as u64 * 3;
-        let range = if (row + col) % 11 == 0 {
+        let range = if (row + col).is_multiple_of(11) {
             0
         } else {
             1000 + seed % 50_000
