@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use etherparse::{
-    EtherType, Ethernet2Header, IpFragOffset, IpNumber, Ipv4Header, LinuxSllPacketType,
-    PacketBuilder, UdpHeader,
+    EtherType, Ethernet2Header, IpFragOffset, IpNumber, Ipv4Header, Ipv6FragmentHeader, Ipv6Header,
+    LinuxSllPacketType, PacketBuilder, UdpHeader,
 };
 use pcap_file::DataLink;
 use pcap_file::pcap::{PcapHeader, PcapPacket, PcapWriter};
@@ -318,6 +318,51 @@ fn interleaved_out_of_order_fragments_of_large_datagrams() {
     assert_eq!(d_big.src, SocketAddr::from((SRC, 40000)));
     let r = r.stats().reassembly;
     assert_eq!((r.reassembled, r.duplicates), (2, 1));
+}
+
+#[test]
+fn ipv6_fragments_on_a_raw_ip_link() {
+    let src = [0xfe, 0x80, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x11];
+    let dst = [0xfe, 0x80, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x22];
+    let data = payload(5000, 3);
+    let mut segment = UdpHeader::without_ipv4_checksum(7000, 7513, data.len())
+        .unwrap()
+        .to_bytes()
+        .to_vec();
+    segment.extend_from_slice(&data);
+    let step = 1232; // multiple of 8
+    let t = Duration::from_secs(1_700_000_000);
+    let frames: Vec<(Duration, Vec<u8>)> = segment
+        .chunks(step)
+        .enumerate()
+        .rev()
+        .map(|(i, chunk)| {
+            let frag = Ipv6FragmentHeader::new(
+                IpNumber::UDP,
+                IpFragOffset::try_new((i * step / 8) as u16).unwrap(),
+                (i + 1) * step < segment.len(),
+                0xdead_beef,
+            );
+            let ip = Ipv6Header {
+                payload_length: (Ipv6FragmentHeader::LEN + chunk.len()) as u16,
+                next_header: IpNumber::IPV6_FRAGMENTATION_HEADER,
+                hop_limit: 64,
+                source: src,
+                destination: dst,
+                ..Default::default()
+            };
+            let mut f = ip.to_bytes().to_vec();
+            f.extend_from_slice(&frag.to_bytes());
+            f.extend_from_slice(chunk);
+            (t, f)
+        })
+        .collect();
+    let (got, r) = read_bytes(pcap_bytes(DataLink::RAW, &frames));
+    assert_eq!(got.len(), 1);
+    assert!(got[0].payload == data);
+    assert_eq!(got[0].src, SocketAddr::from((src, 7000)));
+    assert_eq!(got[0].dst, SocketAddr::from((dst, 7513)));
+    assert_eq!(r.stats().reassembly.reassembled, 1);
 }
 
 #[test]
