@@ -25,8 +25,6 @@ pub struct DemoOptions {
     pub out: PathBuf,
     pub npy: bool,
     pub fill: FillChoice,
-    /// Replay speed of the simulator (1.0 = real time).
-    pub speed: f64,
 }
 
 impl Default for DemoOptions {
@@ -36,7 +34,6 @@ impl Default for DemoOptions {
             out: PathBuf::from("demo-out"),
             npy: false,
             fill: FillChoice::default(),
-            speed: 1.0,
         }
     }
 }
@@ -151,8 +148,10 @@ pub fn run_demo(opts: &DemoOptions) -> Result<DemoSummary, DemoError> {
         source,
     })?;
     let mut sim_cfg = SimConfig::dual_os1_32_demo();
-    // True time 0 is now, so PTP stamps and host receive times share one epoch.
-    sim_cfg.start_tai_ns = now_tai_ns();
+    // True time 0 is a head start from now, so PTP stamps and kernel receive times share
+    // one epoch and ray casting can run ahead of the wire even on a slow machine.
+    let head_start_ns = casting_head_start_ns(&sim_cfg, opts.seconds)?;
+    sim_cfg.start_tai_ns = now_tai_ns() + head_start_ns;
     let sim = Simulation::new(sim_cfg, opts.seconds)?;
     let mut fakes = Vec::new();
     for i in 0..sim.sensors().len() {
@@ -187,7 +186,9 @@ pub fn run_demo(opts: &DemoOptions) -> Result<DemoSummary, DemoError> {
     })?;
     let targets: Vec<_> = live.sensor_addrs.iter().map(|(lidar, _)| *lidar).collect();
     let stop = AtomicBool::new(false);
-    let report = LiveStreamer::new(targets, opts.speed)?.run(&sim, &stop)?;
+    let report = LiveStreamer::new(targets, 1.0)?
+        .anchored_to_host_clock()
+        .run(&sim, &stop)?;
     // Let the last frames through sync's timeout before stopping.
     std::thread::sleep(std::time::Duration::from_millis(250));
     let summary = live.stop();
@@ -202,6 +203,20 @@ pub fn run_demo(opts: &DemoOptions) -> Result<DemoSummary, DemoError> {
         source,
     })?;
     Ok(score(summary, truth, report.packets_sent, &frames, &cfg, &opts.out))
+}
+
+/// How far ahead of the wire ray casting must start so it never falls behind: measured
+/// on a short run of the same rig on this machine, with a margin.
+fn casting_head_start_ns(cfg: &SimConfig, seconds: f64) -> Result<i64, DemoError> {
+    const PROBE_S: f64 = 0.1;
+    let probe = Simulation::new(cfg.clone(), PROBE_S)?;
+    let t0 = std::time::Instant::now();
+    for p in probe.packets() {
+        p?;
+    }
+    let wall_per_sim_s = t0.elapsed().as_secs_f64() / PROBE_S;
+    let behind_s = (seconds * (wall_per_sim_s - 1.0)).max(0.0);
+    Ok(((0.3 + 1.25 * behind_s) * 1e9) as i64)
 }
 
 fn write_config_note(cfg: &Config, out: &Path) -> Result<(), DemoError> {

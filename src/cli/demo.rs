@@ -55,7 +55,6 @@ pub fn cmd_demo(a: &DemoArgs) -> Result<()> {
             Fill::Paper => FillChoice::Paper,
             Fill::EdgeAware => FillChoice::EdgeAware,
         },
-        speed: 1.0,
     };
     eprintln!(
         "twinfuse demo: two simulated OS1-32 (1024x20) on a car, {} s live over loopback UDP",

@@ -41,8 +41,8 @@ pub struct OusterSource {
     sy: Vec<f32>,
     sz: Vec<f32>,
     stats: SourceStats,
-    /// First and last valid raw column timestamps of the newest scan.
-    last_span: (u64, u64),
+    /// First, last and sum of the valid raw column timestamps of the newest scan.
+    last_span: (u64, u64, u64),
 }
 
 impl OusterSource {
@@ -77,7 +77,7 @@ impl OusterSource {
             sy: vec![0.0; n],
             sz: vec![0.0; n],
             stats: SourceStats::default(),
-            last_span: (0, 0),
+            last_span: (0, 0, 0),
         })
     }
 
@@ -101,8 +101,9 @@ impl OusterSource {
         &self.stats
     }
 
-    /// First and last valid raw (sensor-clock) column timestamps of the newest scan.
-    pub fn last_frame_column_span(&self) -> (u64, u64) {
+    /// First, last and sum of the valid raw (sensor-clock) column timestamps of the
+    /// newest scan.
+    pub fn last_frame_column_span(&self) -> (u64, u64, u64) {
         self.last_span
     }
 
@@ -161,6 +162,7 @@ impl OusterSource {
         self.last_span = (
             valid_ts().min().unwrap_or(0),
             valid_ts().max().unwrap_or(0),
+            valid_ts().fold(0u64, u64::wrapping_add),
         );
         let scan = build_scan(
             self.id,

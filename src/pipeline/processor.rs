@@ -30,6 +30,8 @@ pub struct ScanSummary {
     pub range_nonzero: u64,
     pub first_column_ts: u64,
     pub last_column_ts: u64,
+    /// Sum of the raw timestamps of the valid columns.
+    pub column_ts_sum: u64,
     /// Frame stamp on the common timebase (TAI ns) and its one-sigma uncertainty.
     pub stamp_tai_ns: i64,
     pub stamp_sigma_ns: i64,
@@ -279,7 +281,7 @@ fn summarise(src: &OusterSource, scan: &Scan) -> ScanSummary {
         sum += u64::from(r);
         nz += u64::from(r != 0);
     }
-    let (first, last) = src.last_frame_column_span();
+    let (first, last, ts_sum) = src.last_frame_column_span();
     ScanSummary {
         sensor: src.name.clone(),
         frame_id: scan.frame_id,
@@ -289,6 +291,7 @@ fn summarise(src: &OusterSource, scan: &Scan) -> ScanSummary {
         range_nonzero: nz,
         first_column_ts: first,
         last_column_ts: last,
+        column_ts_sum: ts_sum,
         stamp_tai_ns: scan.stamp.t.ns(),
         stamp_sigma_ns: scan.stamp.sigma_ns,
         clock_source: scan.stamp.source,
