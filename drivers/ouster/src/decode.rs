@@ -3,8 +3,9 @@
 //! field is a 4-byte load at its table offset, masked and scaled; only the presence of a
 //! second return is a compile-time switch.
 
-use crate::format::{Field, PacketFormat};
+use crate::format::{Field, PacketFormat, PixelLayout, pixel_layout};
 use crate::frame::LidarFrame;
+use crate::metadata::LidarProfile;
 
 /// Reusable per-packet staging tiles (row-major H x columns_per_packet per field).
 #[derive(Debug, Default)]
@@ -158,6 +159,18 @@ fn fused(
     frame: &mut LidarFrame,
     t: &mut Scratch,
 ) -> bool {
+    fused_with(pkt, fmt, mids, frame, t, true)
+}
+
+/// `fused`, optionally without the compile-time specialisations (tests compare the two).
+fn fused_with(
+    pkt: &[u8],
+    fmt: &PacketFormat,
+    mids: &[usize],
+    frame: &mut LidarFrame,
+    t: &mut Scratch,
+    specialise: bool,
+) -> bool {
     let (h, ps, w) = (fmt.pixels_per_column, fmt.pixel_size, fmt.columns_per_frame);
     let n = mids.len();
     let m0 = mids.first().copied().unwrap_or(0);
@@ -221,13 +234,33 @@ fn fused(
     };
     // Constant pixel size and packet width let the compiler fold the strides; other shapes
     // take the same kernel with runtime strides.
-    let filled = match (dual, ps, n) {
-        (false, 4, 16) => fill_tiles::<false, 4, 16>(pkt, fmt, &loads, &mut tiles),
-        (false, 12, 16) => fill_tiles::<false, 12, 16>(pkt, fmt, &loads, &mut tiles),
-        (true, 8, 16) => fill_tiles::<true, 8, 16>(pkt, fmt, &loads, &mut tiles),
-        (true, 16, 16) => fill_tiles::<true, 16, 16>(pkt, fmt, &loads, &mut tiles),
-        (false, _, _) => fill_tiles::<false, 0, 0>(pkt, fmt, &loads, &mut tiles),
-        (true, _, _) => fill_tiles::<true, 0, 0>(pkt, fmt, &loads, &mut tiles),
+    // The table's values for the known profiles become compile-time constants of the same
+    // kernel (so masks, widths and offsets fold into the instructions); any other table takes
+    // the kernel with runtime values.
+    macro_rules! constant {
+        ($d:ident, $dual:literal, $ps:literal) => {
+            fill_const::<
+                $dual,
+                $ps,
+                { $d[0] },
+                { $d[1] },
+                { $d[2] },
+                { $d[3] },
+                { $d[4] },
+                { $d[5] },
+                { $d[6] },
+            >(pkt, fmt, &mut tiles)
+        };
+    }
+    let layout = if specialise { packed(p) } else { [u32::MAX; 7] };
+    let filled = match (ps, n, layout) {
+        (12, 16, LEGACY) => constant!(LEGACY, false, 12),
+        (12, 16, RNG19) => constant!(RNG19, false, 12),
+        (16, 16, RNG19_DUAL) => constant!(RNG19_DUAL, true, 16),
+        (4, 16, RNG15) => constant!(RNG15, false, 4),
+        (8, 16, RNG15_DUAL) => constant!(RNG15_DUAL, true, 8),
+        _ if dual => fill_tiles::<true, 0, 0>(pkt, fmt, &loads, &mut tiles),
+        _ => fill_tiles::<false, 0, 0>(pkt, fmt, &loads, &mut tiles),
     };
     if !filled {
         return false;
@@ -316,6 +349,198 @@ fn rows_out<T: Copy>(tile: &[T], n: usize, w: usize, m0: usize, dst: &mut [T]) {
         ) {
             (Ok(o), Ok(s)) => *o = *s,
             _ => out.copy_from_slice(src),
+        }
+    }
+}
+
+/// A field's layout packed into one integer so it can be a const generic parameter:
+/// bits 0-7 offset, 8-11 width in bytes, 12-15 upshift, 16-21 mask bits; 0 = absent.
+/// Fields whose mask is not `2^bits - 1` or that are shifted do not pack (`u32::MAX`).
+const fn pack(f: Option<Field>) -> u32 {
+    let Some(f) = f else { return 0 };
+    let bits = 64 - f.mask.leading_zeros();
+    let contiguous = bits < 64 && f.mask == (1u64 << bits) - 1;
+    if !contiguous
+        || f.shift != 0
+        || f.offset > 255
+        || f.width == 0
+        || f.width > 4
+        || f.upshift > 15
+    {
+        return u32::MAX;
+    }
+    f.offset as u32 | (f.width as u32) << 8 | (f.upshift as u32) << 12 | bits << 16
+}
+
+const fn packed(p: &PixelLayout) -> [u32; 7] {
+    [
+        pack(Some(p.range)),
+        pack(Some(p.reflectivity)),
+        pack(Some(p.near_ir)),
+        pack(p.signal),
+        pack(p.range2),
+        pack(p.reflectivity2),
+        pack(p.signal2),
+    ]
+}
+
+const LEGACY: [u32; 7] = packed(&pixel_layout(LidarProfile::Legacy));
+const RNG19: [u32; 7] = packed(&pixel_layout(LidarProfile::Rng19Rfl8Sig16Nir16));
+const RNG19_DUAL: [u32; 7] = packed(&pixel_layout(LidarProfile::Rng19Rfl8Sig16Nir16Dual));
+const RNG15: [u32; 7] = packed(&pixel_layout(LidarProfile::Rng15Rfl8Nir8));
+/// Also the FUSA profile's layout (identical pixels, different header).
+const RNG15_DUAL: [u32; 7] = packed(&pixel_layout(LidarProfile::Rng15Rfl8Nir8Dual));
+
+/// Field `D` (packed) of the pixel at `col[at..]`, read with its exact width.
+///
+/// # Safety
+/// `at + offset + width <= col.len()`.
+#[inline(always)]
+unsafe fn get_const<const D: u32>(col: &[u8], at: usize) -> u32 {
+    let off = (D & 0xFF) as usize;
+    let width = (D >> 8) & 0xF;
+    let up = (D >> 12) & 0xF;
+    let bits = (D >> 16) & 0x3F;
+    // SAFETY: in bounds by the caller's contract; unaligned reads of plain bytes.
+    let raw = unsafe {
+        let p = col.as_ptr().add(at + off);
+        match width {
+            1 => u32::from(p.read()),
+            2 => u32::from(u16::from_le_bytes(p.cast::<[u8; 2]>().read_unaligned())),
+            3 => {
+                let b = p.cast::<[u8; 3]>().read_unaligned();
+                u32::from_le_bytes([b[0], b[1], b[2], 0])
+            }
+            _ => u32::from_le_bytes(p.cast::<[u8; 4]>().read_unaligned()),
+        }
+    };
+    let masked = if bits >= 32 {
+        raw
+    } else {
+        raw & ((1u32 << bits) - 1)
+    };
+    masked << up
+}
+
+/// Stage 1 of `fused` for a table known at compile time: the same loop as `fill_tiles`
+/// with every field's offset, width, mask and unit as constants; 16 columns per packet.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn fill_const<
+    const DUAL: bool,
+    const PS: usize,
+    const R: u32,
+    const F: u32,
+    const NI: u32,
+    const S: u32,
+    const R2: u32,
+    const F2: u32,
+    const S2: u32,
+>(
+    pkt: &[u8],
+    fmt: &PacketFormat,
+    t: &mut Tiles<'_>,
+) -> bool {
+    const N: usize = 16;
+    let h = fmt.pixels_per_column;
+    let tile = N * h;
+    let end = |d: u32| ((d & 0xFF) + ((d >> 8) & 0xF)) as usize;
+    let fields_fit = [R, F, NI, S, R2, F2, S2].iter().all(|&d| end(d) <= PS);
+    if PS != fmt.pixel_size
+        || N != fmt.columns_per_packet
+        || !fields_fit
+        || t.range.len() < tile
+        || t.refl.len() < tile
+        || t.nir.len() < tile
+        || t.signal.len() < tile
+        || (DUAL && (t.range2.len() < tile || t.refl2.len() < tile || t.sig2.len() < tile))
+    {
+        return false;
+    }
+    for c in 0..N {
+        let start = fmt.pixel_offset(c, 0);
+        let Some(col) = pkt.get(start..start + h * PS) else {
+            return false;
+        };
+        for row in 0..h {
+            let at = row * PS;
+            let i = row * N + c;
+            // SAFETY: `col` holds h * PS bytes and every field ends within its PS-byte pixel
+            // (`fields_fit`), so each read lies inside `col`; `i` < N * h <= every tile's
+            // length (checked above).
+            unsafe {
+                *t.range.get_unchecked_mut(i) = get_const::<R>(col, at);
+                *t.refl.get_unchecked_mut(i) = get_const::<F>(col, at) as u16;
+                *t.nir.get_unchecked_mut(i) = get_const::<NI>(col, at) as u16;
+                *t.signal.get_unchecked_mut(i) = if S == 0 {
+                    0
+                } else {
+                    get_const::<S>(col, at) as u16
+                };
+                if DUAL {
+                    *t.range2.get_unchecked_mut(i) = get_const::<R2>(col, at);
+                    *t.refl2.get_unchecked_mut(i) = get_const::<F2>(col, at) as u16;
+                    *t.sig2.get_unchecked_mut(i) = if S2 == 0 {
+                        0
+                    } else {
+                        get_const::<S2>(col, at) as u16
+                    };
+                }
+            }
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metadata::{LidarMode, SensorInfo};
+    use crate::packet::{ColumnRepr, HeaderRepr, PixelRepr};
+
+    /// The runtime-table kernel, the constant kernels and the per-pixel reference path give
+    /// the same frame for every profile.
+    #[test]
+    fn all_kernels_agree() {
+        let mode = LidarMode {
+            columns: 256,
+            fps: 10,
+        };
+        for profile in LidarProfile::ALL {
+            let info = SensorInfo::os1(8, mode, profile).build().unwrap();
+            let fmt = PacketFormat::new(&info).unwrap();
+            let cols: Vec<ColumnRepr> = (0..16)
+                .map(|c| ColumnRepr {
+                    timestamp_ns: c,
+                    measurement_id: 32 + c as u16,
+                    valid: true,
+                })
+                .collect();
+            let px: Vec<PixelRepr> = (0..16 * 8u32)
+                .map(|i| PixelRepr {
+                    range_mm: i * 4099 % 500_000,
+                    reflectivity: (i * 7 % 256) as u16,
+                    signal: (i * 13) as u16,
+                    near_ir: (i * 17 % 4000) as u16,
+                    range2_mm: i * 31 % 200_000,
+                    reflectivity2: (i % 256) as u16,
+                    signal2: (i * 3) as u16,
+                })
+                .collect();
+            let mut pkt = vec![0u8; fmt.lidar_packet_size()];
+            fmt.emit_lidar(&HeaderRepr::default(), &cols, &px, &mut pkt)
+                .unwrap();
+            let mids: Vec<usize> = (32..48).collect();
+            let mut t = Scratch::default();
+            let mut a = LidarFrame::new(&fmt);
+            let mut b = LidarFrame::new(&fmt);
+            let mut c = LidarFrame::new(&fmt);
+            assert!(fused_with(&pkt, &fmt, &mids, &mut a, &mut t, true));
+            assert!(fused_with(&pkt, &fmt, &mids, &mut b, &mut t, false));
+            per_pixel(&pkt, &fmt, &mids, &mut c);
+            assert_eq!(a, b, "{profile:?}");
+            assert_eq!(a, c, "{profile:?}");
+            assert!(a.range_mm.iter().any(|&r| r != 0));
         }
     }
 }

@@ -339,7 +339,7 @@ impl PacketFormat {
     }
 }
 
-fn pixel_size(profile: LidarProfile) -> usize {
+pub(crate) const fn pixel_size(profile: LidarProfile) -> usize {
     match profile {
         LidarProfile::Legacy | LidarProfile::Rng19Rfl8Sig16Nir16 => 12,
         LidarProfile::Rng19Rfl8Sig16Nir16Dual => 16,
@@ -349,7 +349,7 @@ fn pixel_size(profile: LidarProfile) -> usize {
 }
 
 /// The table of ouster.md sections 2 and 3.4.
-fn pixel_layout(profile: LidarProfile) -> PixelLayout {
+pub(crate) const fn pixel_layout(profile: LidarProfile) -> PixelLayout {
     const RNG19: u64 = 0x7FFFF;
     const RNG15: u64 = 0x7FFF;
     match profile {
