@@ -44,9 +44,11 @@ pub struct EdgeAwareFill {
 }
 
 impl Default for EdgeAwareFill {
-    /// 0.3 m absolute covers OS1 range noise (a few cm) with margin; 3 % relative admits a
-    /// plane seen at up to ~70 deg incidence between neighbouring beams, yet rejects the
-    /// metres-deep steps at object borders.
+    /// 0.3 m absolute covers OS1 range noise (a few cm) and a 30 cm baseline between the
+    /// sensors of interleaved rows; 3 % relative admits a plane seen at up to ~73 deg
+    /// incidence across 0.53 deg between interleaved rows (~78 deg across 0.35 deg between
+    /// columns), and rejects the steps at object borders. Conservative on purpose: a hole
+    /// left open is harmless, a phantom point is not (docs/FUSION.md).
     fn default() -> Self {
         Self {
             max_range_diff_m: 0.3,
@@ -78,10 +80,36 @@ pub struct FillConfig {
 
 impl FillConfig {
     pub fn apply(&self, frame: &mut FusedFrame) -> Result<FillStats, FillError> {
+        match self.rule() {
+            None => Ok(FillStats::default()),
+            Some(rule) => fill_frame(frame, rule),
+        }
+    }
+
+    fn rule(&self) -> Option<Rule> {
         match self.method {
-            FillMethod::None => Ok(FillStats::default()),
-            FillMethod::Paper => PaperFill.fill(frame),
-            FillMethod::EdgeAware => self.edge_aware.fill(frame),
+            FillMethod::None => None,
+            FillMethod::Paper => Some(Rule::Paper),
+            FillMethod::EdgeAware => Some(self.edge_aware.rule()),
+        }
+    }
+}
+
+impl PaperFill {
+    pub fn fill(&self, frame: &mut FusedFrame) -> Result<FillStats, FillError> {
+        fill_frame(frame, Rule::Paper)
+    }
+}
+
+impl EdgeAwareFill {
+    pub fn fill(&self, frame: &mut FusedFrame) -> Result<FillStats, FillError> {
+        fill_frame(frame, self.rule())
+    }
+
+    fn rule(&self) -> Rule {
+        Rule::EdgeAware {
+            abs: self.max_range_diff_m,
+            rel: self.relative,
         }
     }
 }
@@ -98,43 +126,40 @@ enum Choice {
     Rejected,
 }
 
-impl PaperFill {
-    pub fn fill(&self, frame: &mut FusedFrame) -> Result<FillStats, FillError> {
-        fill_frame(frame, |valid, _| {
-            if valid == 0 {
-                Choice::NoNeighbour
-            } else {
-                Choice::Use(valid)
-            }
-        })
-    }
+/// Which measured neighbours a method averages.
+#[derive(Clone, Copy, Debug)]
+enum Rule {
+    Paper,
+    EdgeAware { abs: f32, rel: f32 },
 }
 
-impl EdgeAwareFill {
-    pub fn fill(&self, frame: &mut FusedFrame) -> Result<FillStats, FillError> {
-        let (abs, rel) = (self.max_range_diff_m, self.relative);
-        let agree = move |a: f32, b: f32| (a - b).abs() <= abs.max(rel * a.min(b));
-        fill_frame(frame, move |valid, r: &[f32; 4]| {
-            if valid == 0 {
-                return Choice::NoNeighbour;
+impl Rule {
+    #[inline(always)]
+    fn choose(self, valid: u8, r: &[f32; 4]) -> Choice {
+        if valid == 0 {
+            return Choice::NoNeighbour;
+        }
+        let Rule::EdgeAware { abs, rel } = self else {
+            return Choice::Use(valid);
+        };
+        let agree = |a: f32, b: f32| (a - b).abs() <= abs.max(rel * a.min(b));
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for (k, &rk) in r.iter().enumerate() {
+            if valid & (1 << k) != 0 {
+                lo = lo.min(rk);
+                hi = hi.max(rk);
             }
-            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-            for (k, &rk) in r.iter().enumerate() {
-                if valid & (1 << k) != 0 {
-                    lo = lo.min(rk);
-                    hi = hi.max(rk);
-                }
-            }
-            if valid.count_ones() >= 2 && agree(lo, hi) {
-                return Choice::Use(valid);
-            }
-            let pair = |bits: u8, a: usize, b: usize| valid & bits == bits && agree(r[a], r[b]);
-            match (pair(LEFT | RIGHT, 0, 1), pair(UP | DOWN, 2, 3)) {
-                (true, false) => Choice::Use(LEFT | RIGHT),
-                (false, true) => Choice::Use(UP | DOWN),
-                _ => Choice::Rejected,
-            }
-        })
+        }
+        // More than one bit set (no popcnt on baseline x86-64).
+        if valid & (valid - 1) != 0 && agree(lo, hi) {
+            return Choice::Use(valid);
+        }
+        let pair = |bits: u8, a: usize, b: usize| valid & bits == bits && agree(r[a], r[b]);
+        match (pair(LEFT | RIGHT, 0, 1), pair(UP | DOWN, 2, 3)) {
+            (true, false) => Choice::Use(LEFT | RIGHT),
+            (false, true) => Choice::Use(UP | DOWN),
+            _ => Choice::Rejected,
+        }
     }
 }
 
@@ -164,90 +189,124 @@ fn check_shape(frame: &FusedFrame) -> Result<usize, FillError> {
     Ok(expected)
 }
 
-/// The single pass shared by both methods. Only MEASURED pixels are read as neighbours and
-/// only EMPTY ones written, so the result does not depend on visiting order (no cascade).
-fn fill_frame<F>(frame: &mut FusedFrame, choose: F) -> Result<FillStats, FillError>
-where
-    F: Fn(u8, &[f32; 4]) -> Choice,
-{
+/// The single pass. Only MEASURED pixels are read as neighbours and only EMPTY ones
+/// written, so the result does not depend on the order pixels are visited in (no cascade).
+fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError> {
+    const LOW: u64 = 0x0101_0101_0101_0101;
     check_shape(frame)?;
-    let (h, w) = (frame.height, frame.width);
     let mut stats = FillStats::default();
+    let (h, w) = (frame.height, frame.width);
     for row in 0..h {
         let base = row * w;
-        for col in 0..w {
-            let i = base + col;
-            if frame.mask[i] != mask::EMPTY || frame.source[i] == NO_SOURCE {
-                continue;
-            }
-            stats.candidates += 1;
-            // Column index wraps: the image is a 360 degree panorama.
-            let left = base + if col == 0 { w - 1 } else { col - 1 };
-            let right = base + if col + 1 == w { 0 } else { col + 1 };
-            let nb = [
-                left,
-                right,
-                if row > 0 { i - w } else { i },
-                if row + 1 < h { i + w } else { i },
-            ];
-            let mut valid = 0u8;
-            let mut ranges = [0.0f32; 4];
-            for (k, &j) in nb.iter().enumerate() {
-                let inside = match k {
-                    2 => row > 0,
-                    3 => row + 1 < h,
-                    _ => w > 1,
-                };
-                if inside && frame.mask[j] == mask::MEASURED {
-                    valid |= 1 << k;
-                    ranges[k] = frame.range_m[j];
+        // Out-of-frame neighbours point at the pixel itself, which is EMPTY (never used).
+        let up = if row > 0 { w } else { 0 };
+        let down = if row + 1 < h { w } else { 0 };
+        let mut col = 0;
+        while col < w {
+            // Most pixels are measured: test 8 mask bytes at once. For values 0..=3 a byte
+            // has bit 0 or 1 set unless it is EMPTY; every hit is re-checked below.
+            let step = (w - col).min(8);
+            let mut hits = match frame.mask[base + col..].first_chunk::<8>() {
+                Some(bytes) if step == 8 => {
+                    let word = u64::from_le_bytes(*bytes);
+                    !(word | ((word >> 1) & 0x7F7F_7F7F_7F7F_7F7F)) & LOW
                 }
-            }
-            match choose(valid, &ranges) {
-                Choice::Use(bits) => {
-                    write_mean(frame, i, &nb, bits);
-                    stats.filled += 1;
+                _ => (1u64 << (8 * step)).wrapping_sub(1) & LOW,
+            };
+            while hits != 0 {
+                let c = col + (hits.trailing_zeros() / 8) as usize;
+                hits &= hits - 1;
+                let i = base + c;
+                if frame.mask[i] != mask::EMPTY || frame.source[i] == NO_SOURCE {
+                    continue;
                 }
-                Choice::NoNeighbour => stats.no_neighbour += 1,
-                Choice::Rejected => stats.rejected += 1,
+                // Column index wraps: the image is a 360 degree panorama.
+                let left = if c == 0 { i + w - 1 } else { i - 1 };
+                let right = if c + 1 == w { base } else { i + 1 };
+                fill_pixel(frame, i, [left, right, i - up, i + down], rule, &mut stats);
             }
+            col += step;
         }
     }
     Ok(stats)
 }
 
-fn write_mean(frame: &mut FusedFrame, i: usize, nb: &[usize; 4], bits: u8) {
-    let mut sum = [0.0f32; 7];
-    let mut t_sum = 0u64;
-    let mut n = 0u32;
-    for (k, &j) in nb.iter().enumerate() {
-        if bits & (1 << k) == 0 {
-            continue;
+#[inline(always)]
+fn fill_pixel(frame: &mut FusedFrame, i: usize, nb: [usize; 4], rule: Rule, stats: &mut FillStats) {
+    stats.candidates += 1;
+    let measured = nb.map(|j| frame.mask[j] == mask::MEASURED);
+    let valid = (0..4).fold(0u8, |v, k| v | (u8::from(measured[k]) << k));
+    // The paper's rule does not look at ranges: skip their loads.
+    let ranges = match rule {
+        Rule::Paper => [0.0; 4],
+        Rule::EdgeAware { .. } => {
+            [0, 1, 2, 3].map(|k| keep(frame.range_m[nb[k]], ones_if(measured[k])))
         }
-        n += 1;
-        let v = [
-            frame.x[j],
-            frame.y[j],
-            frame.z[j],
-            frame.range_m[j],
-            frame.signal[j],
-            frame.reflectivity[j],
-            frame.near_ir[j],
-        ];
-        for (s, v) in sum.iter_mut().zip(v) {
-            *s += v;
+    };
+    match rule.choose(valid, &ranges) {
+        Choice::Use(bits) => {
+            write_mean(frame, i, &nb, bits);
+            stats.filled += 1;
         }
-        t_sum += u64::from(frame.t_rel_ns[j]);
+        Choice::NoNeighbour => stats.no_neighbour += 1,
+        Choice::Rejected => stats.rejected += 1,
     }
-    let inv = 1.0 / n as f32;
-    frame.x[i] = sum[0] * inv;
-    frame.y[i] = sum[1] * inv;
-    frame.z[i] = sum[2] * inv;
-    frame.range_m[i] = sum[3] * inv;
-    frame.signal[i] = sum[4] * inv;
-    frame.reflectivity[i] = sum[5] * inv;
-    frame.near_ir[i] = sum[6] * inv;
-    frame.t_rel_ns[i] = (t_sum / u64::from(n)) as u32;
+}
+
+/// All ones if `c`, else zero. Selections below are bit masks, not `if`s: LLVM turns an
+/// `if` around a load into a data-dependent branch, which mispredicts on hole patterns.
+#[inline(always)]
+fn ones_if(c: bool) -> u32 {
+    0u32.wrapping_sub(u32::from(c))
+}
+
+/// `v` where `mask` is all ones, +0.0 where it is zero (never multiplied: `v` may be NaN).
+#[inline(always)]
+fn keep(v: f32, mask: u32) -> f32 {
+    f32::from_bits(v.to_bits() & mask)
+}
+
+/// Neighbour count by bit pattern (baseline x86-64 has no popcnt), and inverse counts.
+const COUNT: [u8; 16] = [0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4];
+const INV: [f32; 5] = [0.0, 1.0, 0.5, 1.0 / 3.0, 0.25];
+
+/// Mean over the neighbours in `bits`, all channels, every load before the first store.
+/// (Measured alternatives: channel-major batches were 20 % slower; filling each row right
+/// after the merge wrote the row below it, while the rows are in cache, gained nothing.)
+#[inline(always)]
+fn write_mean(frame: &mut FusedFrame, i: usize, nb: &[usize; 4], bits: u8) {
+    let m = [1, 2, 4, 8].map(|b| ones_if(bits & b != 0));
+    let n = COUNT[usize::from(bits & 15)];
+    let inv = INV[usize::from(n)];
+    let mean = |c: &[f32]| {
+        (keep(c[nb[0]], m[0]) + keep(c[nb[1]], m[1]))
+            + (keep(c[nb[2]], m[2]) + keep(c[nb[3]], m[3]))
+    } * inv;
+    let t = |k: usize| u64::from(frame.t_rel_ns[nb[k]] & m[k]);
+    let t_sum = t(0) + t(1) + t(2) + t(3);
+    let v = [
+        mean(&frame.x),
+        mean(&frame.y),
+        mean(&frame.z),
+        mean(&frame.range_m),
+        mean(&frame.signal),
+        mean(&frame.reflectivity),
+        mean(&frame.near_ir),
+    ];
+    frame.x[i] = v[0];
+    frame.y[i] = v[1];
+    frame.z[i] = v[2];
+    frame.range_m[i] = v[3];
+    frame.signal[i] = v[4];
+    frame.reflectivity[i] = v[5];
+    frame.near_ir[i] = v[6];
+    // Division by constants: a 64-bit `div` costs more than the rest of the pixel.
+    frame.t_rel_ns[i] = match n {
+        2 => t_sum / 2,
+        3 => t_sum / 3,
+        4 => t_sum / 4,
+        _ => t_sum,
+    } as u32;
     frame.mask[i] = mask::FILLED;
 }
 

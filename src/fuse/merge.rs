@@ -233,6 +233,15 @@ impl OrganizedMerger {
     /// Writes `set` into `out`, reusing its buffers (no allocation once `out` has this
     /// merger's shape). On error `out` is left unchanged.
     pub fn merge_into(&self, set: &SyncedSet, out: &mut FusedFrame) -> Result<(), MergeError> {
+        let reference = self.prepare(set, out)?;
+        for row in 0..self.height() {
+            self.merge_row(set, reference, row, out);
+        }
+        Ok(())
+    }
+
+    /// Checks the set, sizes `out` and writes its header; returns the reference time.
+    fn prepare(&self, set: &SyncedSet, out: &mut FusedFrame) -> Result<Timestamp, MergeError> {
         self.check(set)?;
         let present = || set.scans.iter().flatten();
         let (Some(first), Some(last)) = (
@@ -274,30 +283,39 @@ impl OrganizedMerger {
                 out.verdict.missing_sensors.push(cfg.sensor);
             }
         }
+        Ok(reference.t)
+    }
+
+    /// Writes output row `out_row`; `prepare` has checked the set and sized `out`.
+    fn merge_row(
+        &self,
+        set: &SyncedSet,
+        reference: Timestamp,
+        out_row: usize,
+        out: &mut FusedFrame,
+    ) {
         let w = self.width;
-        for (out_row, &(index, src_row)) in self.rows.iter().enumerate() {
-            let o = out_row * w..(out_row + 1) * w;
-            let Some(scan) = &set.scans[index] else {
-                empty_row(out, o);
-                continue;
-            };
-            let dt = scan
-                .stamp
-                .t
-                .diff_ns(reference.t)
-                .clamp(0, i64::from(u32::MAX)) as u32;
-            let ctx = RowCtx {
-                affine: &self.affine[index],
-                dt,
-                source: index as u8,
-            };
-            let base = src_row * w;
-            let k = self.col_shift[index];
-            // Output column c reads input column (c + k) mod W: two contiguous spans.
-            merge_span(&ctx, scan, base + k..base + w, out, o.start);
-            merge_span(&ctx, scan, base..base + k, out, o.start + (w - k));
-        }
-        Ok(())
+        let (index, src_row) = self.rows[out_row];
+        let o = out_row * w..(out_row + 1) * w;
+        let Some(scan) = &set.scans[index] else {
+            empty_row(out, o);
+            return;
+        };
+        let dt = scan
+            .stamp
+            .t
+            .diff_ns(reference)
+            .clamp(0, i64::from(u32::MAX)) as u32;
+        let ctx = RowCtx {
+            affine: &self.affine[index],
+            dt,
+            source: index as u8,
+        };
+        let base = src_row * w;
+        let k = self.col_shift[index];
+        // Output column c reads input column (c + k) mod W: two contiguous spans.
+        merge_span(&ctx, scan, base + k..base + w, out, o.start);
+        merge_span(&ctx, scan, base..base + k, out, o.start + (w - k));
     }
 
     fn check(&self, set: &SyncedSet) -> Result<(), MergeError> {
@@ -383,8 +401,31 @@ fn empty_row(out: &mut FusedFrame, o: std::ops::Range<usize>) {
     out.mask[o].fill(mask::EMPTY);
 }
 
+const NAN_BITS: u32 = 0x7FC0_0000;
+// The mask is written as `is_measured * MEASURED`.
+const _: () = assert!(mask::EMPTY == 0);
+const EXP_BITS: u32 = 0x7F80_0000;
+
+/// All ones if `c`, else zero. The selects below are written on bits because LLVM does not
+/// vectorise `if c { v } else { NAN }` for baseline x86-64 (SSE2), but does this.
+#[inline(always)]
+fn ones_if(c: bool) -> u32 {
+    0u32.wrapping_sub(u32::from(c))
+}
+
+#[inline(always)]
+fn keep_or_nan(v: f32, keep: u32) -> f32 {
+    f32::from_bits((v.to_bits() & keep) | (NAN_BITS & !keep))
+}
+
+#[inline(always)]
+fn is_finite_bits(v: f32) -> bool {
+    v.to_bits() & EXP_BITS != EXP_BITS
+}
+
 /// Copies input pixels `src` to output pixels starting at `dst`, transforming XYZ into the
-/// vehicle frame. Branch-free selects so the loop vectorises.
+/// vehicle frame. Each loop runs over equal-length slices of one lane width without
+/// branches, so that it vectorises.
 fn merge_span(
     ctx: &RowCtx<'_>,
     scan: &Scan,
@@ -395,62 +436,46 @@ fn merge_span(
     let n = src.len();
     let d = dst..dst + n;
     let [m00, m01, m02, tx, m10, m11, m12, ty, m20, m21, m22, tz] = *ctx.affine;
-    let (sx, sy, sz) = (
-        &scan.x[src.clone()],
-        &scan.y[src.clone()],
-        &scan.z[src.clone()],
-    );
-    let range = &scan.range_mm[src.clone()];
-    let (ox, oy, oz) = (
-        &mut out.x[d.clone()],
-        &mut out.y[d.clone()],
-        &mut out.z[d.clone()],
-    );
-    let om = &mut out.mask[d.clone()];
+    let dt = ctx.dt;
+    let sx = &scan.x[src.clone()][..n];
+    let sy = &scan.y[src.clone()][..n];
+    let sz = &scan.z[src.clone()][..n];
+    let range = &scan.range_mm[src.clone()][..n];
+    let st = &scan.t_rel_ns[src.clone()][..n];
+    let ox = &mut out.x[d.clone()][..n];
+    let oy = &mut out.y[d.clone()][..n];
+    let oz = &mut out.z[d.clone()][..n];
+    let or = &mut out.range_m[d.clone()][..n];
+    let ot = &mut out.t_rel_ns[d.clone()][..n];
     for i in 0..n {
-        let (x, y, z) = (sx[i], sy[i], sz[i]);
+        let (x, y, z, r) = (sx[i], sy[i], sz[i], range[i]);
         let vx = m00 * x + m01 * y + m02 * z + tx;
         let vy = m10 * x + m11 * y + m12 * z + ty;
         let vz = m20 * x + m21 * y + m22 * z + tz;
         // A return needs a range and a finite point; anything else is no return.
-        let valid = range[i] != 0 && (vx + vy + vz).is_finite();
-        ox[i] = if valid { vx } else { f32::NAN };
-        oy[i] = if valid { vy } else { f32::NAN };
-        oz[i] = if valid { vz } else { f32::NAN };
-        om[i] = if valid { mask::MEASURED } else { mask::EMPTY };
+        let keep = ones_if(r != 0) & ones_if(is_finite_bits(vx + vy + vz));
+        ox[i] = keep_or_nan(vx, keep);
+        oy[i] = keep_or_nan(vy, keep);
+        oz[i] = keep_or_nan(vz, keep);
+        // Ranges beyond 2^31 mm (2147 km) do not exist; the mask keeps the cast signed.
+        or[i] = keep_or_nan((r & 0x7FFF_FFFF) as i32 as f32 * 1e-3, keep);
+        let t = st[i].wrapping_add(dt);
+        ot[i] = (t | ones_if(t < dt)) & keep; // saturating add, written vectorisably
     }
-    let om = &out.mask[d.clone()];
-    let or = &mut out.range_m[d.clone()];
-    for ((o, &r), &m) in or.iter_mut().zip(range).zip(om) {
-        *o = if m == mask::MEASURED {
-            r as f32 * 1e-3
-        } else {
-            f32::NAN
-        };
-    }
+    let or = &out.range_m[d.clone()][..n];
     for (o, i) in [
         (&mut out.signal, &scan.signal),
         (&mut out.reflectivity, &scan.reflectivity),
         (&mut out.near_ir, &scan.near_ir),
     ] {
-        for ((o, &v), &m) in o[d.clone()].iter_mut().zip(&i[src.clone()]).zip(om) {
-            *o = if m == mask::MEASURED {
-                f32::from(v)
-            } else {
-                f32::NAN
-            };
+        let (o, i) = (&mut o[d.clone()][..n], &i[src.clone()][..n]);
+        for k in 0..n {
+            o[k] = keep_or_nan(f32::from(i[k]), ones_if(is_finite_bits(or[k])));
         }
     }
-    for ((o, &t), &m) in out.t_rel_ns[d.clone()]
-        .iter_mut()
-        .zip(&scan.t_rel_ns[src])
-        .zip(om)
-    {
-        *o = if m == mask::MEASURED {
-            t.saturating_add(ctx.dt)
-        } else {
-            0
-        };
+    let om = &mut out.mask[d.clone()][..n];
+    for k in 0..n {
+        om[k] = u8::from(is_finite_bits(or[k])) * mask::MEASURED;
     }
     out.source[d].fill(ctx.source);
 }

@@ -2,9 +2,9 @@
 //! reproducible no-return pattern: ground truth for the fusion tests, benches and the
 //! fill comparison in docs/FUSION.md.
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use super::merge::MergeSensor;
 use crate::scan::{Scan, SensorId};
@@ -151,7 +151,8 @@ impl Scene {
                 pole(15.0, 6.5),
             ],
             wall_radius_m: 30.0,
-            wall_height_m: 12.0,
+            // Lower than the top beams reach at 30 m: the upper rows see sky (no return).
+            wall_height_m: 8.0,
             max_range_m: 120.0,
         }
     }
@@ -218,6 +219,33 @@ impl Scene {
         }
         scan
     }
+}
+
+/// Two OS1-32 (uniform 33.2 deg vertical field, 1024 columns) `baseline_m` apart
+/// side by side on a roof at 1.9 m; the second is yawed +90 deg and its beams sit half a
+/// beam spacing lower, so the rows interleave as in the seed paper.
+pub fn dual_os1_32(baseline_m: f64) -> [MergeSensor; 2] {
+    let half_step = 33.2 / 31.0 / 2.0;
+    let pose = |y: f64, yaw: f64| {
+        Isometry3::from_parts(
+            Translation3::new(0.2, y, 1.9),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+        )
+    };
+    [
+        MergeSensor::new(
+            0,
+            1024,
+            uniform_altitudes(32, 16.6, -16.6),
+            pose(baseline_m / 2.0, 0.0),
+        ),
+        MergeSensor::new(
+            1,
+            1024,
+            uniform_altitudes(32, 16.6 - half_step, -16.6 - half_step),
+            pose(-baseline_m / 2.0, FRAC_PI_2),
+        ),
+    ]
 }
 
 /// Reproducible no-return pattern: scattered single pixels plus rectangular patches.

@@ -1,0 +1,101 @@
+//! Organized fusion of one 64 x 1024 frame from two synthetic OS1-32 scans (~10 % no-return
+//! pixels, scattered and in patches): merge alone, merge + paper fill, merge + edge-aware
+//! fill, beside a memcpy of all the fused frame's channels.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use twinfuse::fuse::fill::{EdgeAwareFill, PaperFill};
+use twinfuse::fuse::frame::{FusedFrame, mask};
+use twinfuse::fuse::merge::OrganizedMerger;
+use twinfuse::fuse::sync::SyncedSet;
+use twinfuse::fuse::synthetic::{HolePattern, Scene, dual_os1_32};
+use twinfuse::time::{ClockSource, Stamp, Timestamp};
+
+const P: i64 = 50_000_000;
+
+fn setup() -> (OrganizedMerger, SyncedSet) {
+    // Walls tall enough that every beam hits something: the no-return share is the holes.
+    let scene = Scene {
+        wall_height_m: 15.0,
+        ..Scene::street()
+    };
+    let sensors = dual_os1_32(0.3);
+    let scans: Vec<_> = sensors
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let holes = HolePattern::realistic(i as u64 + 11).mask(32, 1024);
+            let t = Timestamp::from_ns(i as i64 * 3_000_000);
+            let stamp = Stamp::new(t, 1_000, ClockSource::Ptp);
+            Some(scene.render(s, 1, stamp, P, Some(&holes)))
+        })
+        .collect();
+    let set = SyncedSet {
+        seq: 1,
+        pair_error_ns: 3_000_000,
+        reference: Timestamp::from_ns(0),
+        scans,
+    };
+    let merger = OrganizedMerger::new(sensors.to_vec()).expect("valid rig");
+    (merger, set)
+}
+
+/// Bytes of every per-pixel channel of a fused frame.
+fn frame_bytes(f: &FusedFrame) -> usize {
+    let n = f.height * f.width;
+    n * (7 * size_of::<f32>() + size_of::<u32>() + 2)
+}
+
+fn copy_frame(src: &FusedFrame, dst: &mut FusedFrame) {
+    dst.x.copy_from_slice(&src.x);
+    dst.y.copy_from_slice(&src.y);
+    dst.z.copy_from_slice(&src.z);
+    dst.range_m.copy_from_slice(&src.range_m);
+    dst.signal.copy_from_slice(&src.signal);
+    dst.reflectivity.copy_from_slice(&src.reflectivity);
+    dst.near_ir.copy_from_slice(&src.near_ir);
+    dst.t_rel_ns.copy_from_slice(&src.t_rel_ns);
+    dst.source.copy_from_slice(&src.source);
+    dst.mask.copy_from_slice(&src.mask);
+}
+
+fn bench_fusion(c: &mut Criterion) {
+    let (merger, set) = setup();
+    let mut out = merger.new_frame();
+    merger.merge_into(&set, &mut out).expect("merge");
+    let empty = out.mask.iter().filter(|&&m| m == mask::EMPTY).count();
+    eprintln!(
+        "fused frame {} x {}, {:.1} % no return, {} bytes",
+        out.height,
+        out.width,
+        100.0 * empty as f64 / out.mask.len() as f64,
+        frame_bytes(&out)
+    );
+    let src = out.clone();
+    let mut g = c.benchmark_group("fusion_64x1024");
+    g.throughput(Throughput::Bytes(frame_bytes(&out) as u64));
+    g.bench_function("memcpy_frame", |b| {
+        b.iter(|| copy_frame(black_box(&src), &mut out))
+    });
+    g.bench_function("merge", |b| {
+        b.iter(|| merger.merge_into(black_box(&set), &mut out).expect("merge"))
+    });
+    g.bench_function("merge_paper_fill", |b| {
+        b.iter(|| {
+            merger.merge_into(black_box(&set), &mut out).expect("merge");
+            PaperFill.fill(&mut out).expect("fill")
+        })
+    });
+    let edge = EdgeAwareFill::default();
+    g.bench_function("merge_edge_aware_fill", |b| {
+        b.iter(|| {
+            merger.merge_into(black_box(&set), &mut out).expect("merge");
+            edge.fill(&mut out).expect("fill")
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_fusion);
+criterion_main!(benches);
