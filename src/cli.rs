@@ -143,7 +143,10 @@ fn cmd_replay(config: &Path, captures: &[PathBuf], speed: Option<f64>) -> Result
         eprintln!("error: {e} (byte offset {})", e.offset());
     }
     if !report.errors.is_empty() {
-        bail!("{} capture error(s); frames before them were written", report.errors.len());
+        bail!(
+            "{} capture error(s); frames before them were written",
+            report.errors.len()
+        );
     }
     Ok(())
 }

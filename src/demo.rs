@@ -202,7 +202,14 @@ pub fn run_demo(opts: &DemoOptions) -> Result<DemoSummary, DemoError> {
         path: opts.out.join("truth.json"),
         source,
     })?;
-    Ok(score(summary, truth, report.packets_sent, &frames, &cfg, &opts.out))
+    Ok(score(
+        summary,
+        truth,
+        report.packets_sent,
+        &frames,
+        &cfg,
+        &opts.out,
+    ))
 }
 
 /// How far ahead of the wire ray casting must start so it never falls behind: measured

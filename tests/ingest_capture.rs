@@ -24,20 +24,15 @@ use twinfuse::ingest::records::RecordError;
 use twinfuse::ingest::{CaptureReader, Datagram, DatagramOrigin, ReassemblyConfig};
 use twinfuse::time::Timestamp;
 
+mod common;
+
 /// `Some(path)` of a shared Ouster capture; `None` (skip) when the variable is unset.
 fn shared(file: &str) -> Option<PathBuf> {
-    let Some(root) = std::env::var_os("TWINFUSE_SHARED_DATA") else {
-        eprintln!("TWINFUSE_SHARED_DATA unset: skipping test that needs {file}");
-        return None;
-    };
-    let path = PathBuf::from(root).join("ouster").join(file);
-    assert!(
-        path.is_file(),
-        "shared data file missing: {}",
-        path.display()
-    );
-    Some(path)
+    common::shared_data(&format!("ouster/{file}"))
 }
+
+/// ((destination port, datagram size), count) per port of one capture.
+type PortCounts<'a> = &'a [((u16, usize), usize)];
 
 fn read_all(path: &Path) -> (Vec<Datagram>, CaptureReader) {
     let mut r = CaptureReader::open(path).unwrap();
@@ -61,7 +56,7 @@ fn per_port(datagrams: &[Datagram]) -> BTreeMap<(u16, usize), usize> {
 fn real_captures_counts_and_sizes_per_port() {
     // From the data README: lidar packets / IMU packets, lidar packet bytes, ports from
     // the metadata (IMU packets are 48 bytes, LEGACY).
-    let cases: &[(&str, &[((u16, usize), usize)])] = &[
+    let cases: &[(&str, PortCounts)] = &[
         ("OS-1-32-G_v2.1.1_1024x10.pcap", &[((7502, 6464), 64)]),
         (
             "OS-1-64_1024x10_fw20.pcap",

@@ -97,5 +97,8 @@ fn demo_runs_end_to_end() {
     }
     let pcd = std::fs::read(opts.out.join("fused_000001.pcd")).unwrap();
     let header = String::from_utf8_lossy(&pcd[..400]);
-    assert!(header.contains("WIDTH 1024") && header.contains("HEIGHT 64"), "{header}");
+    assert!(
+        header.contains("WIDTH 1024") && header.contains("HEIGHT 64"),
+        "{header}"
+    );
 }

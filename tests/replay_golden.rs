@@ -15,11 +15,23 @@ use twinfuse::scan::Scan;
 /// (pcap, metadata) of every capture that has a lidar golden.
 const CASES: &[(&str, &str)] = &[
     ("OS-1-32-G_v2.1.1_1024x10", "OS-1-32-G_v2.1.1_1024x10.json"),
-    ("OS-2-32-U0_v2.0.0_1024x10", "OS-2-32-U0_v2.0.0_1024x10.json"),
+    (
+        "OS-2-32-U0_v2.0.0_1024x10",
+        "OS-2-32-U0_v2.0.0_1024x10.json",
+    ),
     ("OS-1-64_1024x10_fw20", "OS-1-64_sensor_config_reduced.json"),
-    ("OS-2-128-U1_v2.3.0_1024x10", "OS-2-128-U1_v2.3.0_1024x10.json"),
-    ("OS-0-32-U1_v2.2.0_1024x10", "OS-0-32-U1_v2.2.0_1024x10.json"),
-    ("OS-0-128-U1_v2.3.0_1024x10", "OS-0-128-U1_v2.3.0_1024x10.json"),
+    (
+        "OS-2-128-U1_v2.3.0_1024x10",
+        "OS-2-128-U1_v2.3.0_1024x10.json",
+    ),
+    (
+        "OS-0-32-U1_v2.2.0_1024x10",
+        "OS-0-32-U1_v2.2.0_1024x10.json",
+    ),
+    (
+        "OS-0-128-U1_v2.3.0_1024x10",
+        "OS-0-128-U1_v2.3.0_1024x10.json",
+    ),
     ("crc_test", "crc_test.json"),
     (
         "OS-1-128_767798045_1024x10_20230712_120049",
@@ -81,7 +93,11 @@ fn every_golden_capture_decodes_exactly_through_replay() {
         for ((g, s), scan) in frames.iter().zip(&d.log).zip(&d.scans) {
             let id = u64_of(g, "frame_id");
             assert_eq!(u64::from(s.frame_id), id, "{stem}");
-            assert_eq!(s.valid_columns as u64, u64_of(g, "valid_columns"), "{stem} {id}");
+            assert_eq!(
+                s.valid_columns as u64,
+                u64_of(g, "valid_columns"),
+                "{stem} {id}"
+            );
             assert_eq!(s.first_column_ts, u64_of(g, "ts_first"), "{stem} {id}");
             assert_eq!(s.last_column_ts, u64_of(g, "ts_last"), "{stem} {id}");
             assert_eq!(s.column_ts_sum, u64_of(g, "ts_sum_valid"), "{stem} {id}");
@@ -91,11 +107,18 @@ fn every_golden_capture_decodes_exactly_through_replay() {
                 let row = u64_of(px, "row") as usize;
                 let col = u64_of(px, "col_destaggered") as usize;
                 let i = row * scan.width + col;
-                assert_eq!(u64::from(scan.range_mm[i]), u64_of(px, "range_mm"), "{stem}");
+                assert_eq!(
+                    u64::from(scan.range_mm[i]),
+                    u64_of(px, "range_mm"),
+                    "{stem}"
+                );
                 for (axis, v) in [("x", scan.x[i]), ("y", scan.y[i]), ("z", scan.z[i])] {
                     let want = px[axis].as_f64().unwrap();
                     let err = (f64::from(v) - want).abs();
-                    assert!(err < 5e-4, "{stem} frame {id} ({row},{col}) {axis}: {v} vs {want}");
+                    assert!(
+                        err < 5e-4,
+                        "{stem} frame {id} ({row},{col}) {axis}: {v} vs {want}"
+                    );
                 }
             }
         }
@@ -119,7 +142,11 @@ fn fragmented_capture_gives_the_same_scans_as_the_original() {
         assert_eq!(x.reflectivity, y.reflectivity);
         assert_eq!(x.t_rel_ns, y.t_rel_ns);
         assert_eq!(x.x.len(), y.x.len());
-        assert!(x.x.iter().zip(&y.x).all(|(p, q)| p.to_bits() == q.to_bits()));
+        assert!(
+            x.x.iter()
+                .zip(&y.x)
+                .all(|(p, q)| p.to_bits() == q.to_bits())
+        );
     }
 }
 

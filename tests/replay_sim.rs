@@ -40,7 +40,12 @@ fn setup(dir: &Path, sim: &SimConfig, fill: FillChoice, sink: bool) -> (PathBuf,
             "[[sensor]]\nname = \"{}\"\nkind = \"ouster\"\nmetadata = \"{}\"\nextrinsic = {{ xyz = [{}, {}, {}], rpy_deg = [{}, {}, {}] }}\n",
             s.name,
             s.metadata_file.as_deref().unwrap(),
-            m.xyz_m[0], m.xyz_m[1], m.xyz_m[2], m.rpy_deg[0], m.rpy_deg[1], m.rpy_deg[2]
+            m.xyz_m[0],
+            m.xyz_m[1],
+            m.xyz_m[2],
+            m.rpy_deg[0],
+            m.rpy_deg[1],
+            m.rpy_deg[2]
         );
     }
     let fill = match fill {
@@ -54,7 +59,8 @@ fn setup(dir: &Path, sim: &SimConfig, fill: FillChoice, sink: bool) -> (PathBuf,
     );
     if sink {
         toml += "[[sink]]\npath = \"out\"\ninput = \"fused\"\nformats = [\"pcd\", \"npy\", \"png\"]\nqueue = 1024\n";
-        toml += "[[sink]]\npath = \"scans\"\ninput = \"scans\"\nformats = [\"pcd\"]\nqueue = 1024\n";
+        toml +=
+            "[[sink]]\npath = \"scans\"\ninput = \"scans\"\nformats = [\"pcd\"]\nqueue = 1024\n";
     }
     let cfg_path = dir.join("rig.toml");
     std::fs::write(&cfg_path, toml).unwrap();
@@ -141,7 +147,9 @@ fn fused_pixels_match_ground_truth() {
         let frames = run(&cfg, &pcap, None);
         let sim = Simulation::new(sim_cfg, SECONDS).unwrap();
         let truth = sim.truth();
-        let infos: Vec<_> = (0..2).map(|i| sim.ouster(i).unwrap().info().clone()).collect();
+        let infos: Vec<_> = (0..2)
+            .map(|i| sim.ouster(i).unwrap().info().clone())
+            .collect();
         let w = infos[0].format.columns_per_frame;
         // Expected row order: all (sensor, beam) by elevation, highest first. The mounts are
         // level, so the vehicle-frame elevation is the beam altitude.
@@ -188,7 +196,10 @@ fn fused_pixels_match_ground_truth() {
                         + (f64::from(f.z[i]) - p.z).powi(2))
                     .sqrt();
                     worst = worst.max(err);
-                    assert!(err < 0.005, "yaw {yaw} row {r} col {c}: {err} m off the truth");
+                    assert!(
+                        err < 0.005,
+                        "yaw {yaw} row {r} col {c}: {err} m off the truth"
+                    );
                     checked += 1;
                 }
             }

@@ -27,7 +27,11 @@ pub fn inspect_text(r: &InspectReport) -> String {
     }
     let _ = writeln!(s, "streams:");
     for st in &r.streams {
-        let sizes: Vec<String> = st.sizes.iter().map(|(k, v)| format!("{k} B x{v}")).collect();
+        let sizes: Vec<String> = st
+            .sizes
+            .iter()
+            .map(|(k, v)| format!("{k} B x{v}"))
+            .collect();
         let _ = writeln!(
             s,
             "  {} -> port {}: {} datagrams ({})",

@@ -25,6 +25,9 @@ impl Extrinsic {
     }
 
     pub fn is_finite(&self) -> bool {
-        self.xyz.iter().chain(self.rpy_deg.iter()).all(|v| v.is_finite())
+        self.xyz
+            .iter()
+            .chain(self.rpy_deg.iter())
+            .all(|v| v.is_finite())
     }
 }

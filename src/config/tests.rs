@@ -39,7 +39,10 @@ fn good_config_parses() {
     assert_eq!(c.daemon.rate_hz, 50.0);
     assert_eq!(c.sensors[0].rcvbuf_bytes, 8 << 20);
     assert_eq!(c.fusion.as_ref().unwrap().fill, FillChoice::Paper);
-    assert_eq!(c.resolve(Path::new("left.json")), Path::new("/cfg/left.json"));
+    assert_eq!(
+        c.resolve(Path::new("left.json")),
+        Path::new("/cfg/left.json")
+    );
     let t = c.sensors[0].extrinsic.vehicle_t_sensor();
     let p = t * nalgebra::Point3::new(1.0, 0.0, 0.0);
     assert!((p.x - 0.0).abs() < 1e-12 && (p.y - 1.3).abs() < 1e-12);

@@ -85,7 +85,10 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     }
     for (i, s) in cfg.sinks.iter().enumerate() {
         if s.formats.is_empty() {
-            return Err((format!("sink[{i}].formats"), "name at least one format".into()));
+            return Err((
+                format!("sink[{i}].formats"),
+                "name at least one format".into(),
+            ));
         }
         if s.queue == 0 {
             return Err((format!("sink[{i}].queue"), "must be at least 1".into()));

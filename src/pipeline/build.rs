@@ -96,7 +96,9 @@ fn load_sensor(
     let lidar_port = s.port.unwrap_or(info.udp_port_lidar);
     Ok(SensorSetup {
         lidar_bind: s.bind.unwrap_or(SocketAddr::new(any, lidar_port)),
-        imu_bind: s.imu_bind.unwrap_or(SocketAddr::new(any, info.udp_port_imu)),
+        imu_bind: s
+            .imu_bind
+            .unwrap_or(SocketAddr::new(any, info.udp_port_imu)),
         info,
     })
 }
@@ -130,12 +132,11 @@ pub fn build_processor(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor
     let mut routes = Vec::with_capacity(setups.len());
     for (i, (s, setup)) in cfg.sensors.iter().zip(setups).enumerate() {
         let info = setup.info.clone();
-        let format = PacketFormat::new(&info).map_err(|e| {
-            super::ouster_source::SourceError::Format {
+        let format =
+            PacketFormat::new(&info).map_err(|e| super::ouster_source::SourceError::Format {
                 sensor: s.name.clone(),
                 message: e.to_string(),
-            }
-        })?;
+            })?;
         routes.push(RouteEntry {
             lidar_port: setup.lidar_bind.port(),
             imu_port: setup.imu_bind.port(),
@@ -145,7 +146,13 @@ pub fn build_processor(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor
             format,
         });
         let utc = s.ptp_timescale == PtpTimescale::Utc;
-        sources.push(OusterSource::new(i as u16, &s.name, info, utc, host_sigma_ns)?);
+        sources.push(OusterSource::new(
+            i as u16,
+            &s.name,
+            info,
+            utc,
+            host_sigma_ns,
+        )?);
     }
     let fusion = match &cfg.fusion {
         None => None,
@@ -179,7 +186,10 @@ fn merge_sensor(i: usize, info: &SensorInfo, cfg: &Config) -> MergeSensor {
     let mut m = MergeSensor::new(
         i as u16,
         width,
-        info.beam_altitude_angles.iter().map(|&a| a as f32).collect(),
+        info.beam_altitude_angles
+            .iter()
+            .map(|&a| a as f32)
+            .collect(),
         cfg.sensors[i].extrinsic.vehicle_t_sensor(),
     );
     m.azimuth_offset_deg =

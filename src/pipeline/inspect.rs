@@ -207,13 +207,15 @@ pub fn inspect(
         .lock()
         .map(|m| {
             m.iter()
-                .map(|(&(port, ip), s): (&(u16, IpAddr), &StreamSection)| StreamSection {
-                    dst_port: port,
-                    src_ip: ip.to_string(),
-                    datagrams: s.datagrams,
-                    bytes: s.bytes,
-                    sizes: s.sizes.clone(),
-                })
+                .map(
+                    |(&(port, ip), s): (&(u16, IpAddr), &StreamSection)| StreamSection {
+                        dst_port: port,
+                        src_ip: ip.to_string(),
+                        datagrams: s.datagrams,
+                        bytes: s.bytes,
+                        sizes: s.sizes.clone(),
+                    },
+                )
                 .collect()
         })
         .unwrap_or_default();

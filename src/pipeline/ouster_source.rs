@@ -3,8 +3,8 @@
 //! destaggered [`Scan`]s on the common timebase.
 
 use twinfuse_ouster::{
-    FrameAssembler, LidarFrame, LidarPacket, PacketError, PacketFormat, SensorInfo,
-    TimestampMode, XyzLut, destagger,
+    FrameAssembler, LidarFrame, LidarPacket, PacketError, PacketFormat, SensorInfo, TimestampMode,
+    XyzLut, destagger,
 };
 
 use crate::scan::{Scan, SensorId};
@@ -233,7 +233,11 @@ fn build_scan(
         height: h,
         width: w,
         stamp,
-        beam_altitude_deg: info.beam_altitude_angles.iter().map(|&a| a as f32).collect(),
+        beam_altitude_deg: info
+            .beam_altitude_angles
+            .iter()
+            .map(|&a| a as f32)
+            .collect(),
         range_mm: vec![0; n],
         signal: vec![0; n],
         reflectivity: vec![0; n],
@@ -243,7 +247,9 @@ fn build_scan(
         z: vec![0.0; n],
         t_rel_ns: vec![0; n],
         valid_columns: frame.column_valid.iter().filter(|v| **v).count(),
-        missing_packets: frame.expected_packets.saturating_sub(frame.packets_received) as u32,
+        missing_packets: frame
+            .expected_packets
+            .saturating_sub(frame.packets_received) as u32,
     };
     destagger(shifts, w, &frame.range_mm, &mut scan.range_mm);
     destagger(shifts, w, &frame.signal, &mut scan.signal);

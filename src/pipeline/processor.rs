@@ -38,6 +38,9 @@ pub struct ScanSummary {
     pub clock_source: crate::time::ClockSource,
 }
 
+/// An observer the caller attaches to a point of the flow (tests, inspect, the demo).
+type Hook<T> = Box<dyn FnMut(&T) + Send>;
+
 struct SinkHandle {
     input: SinkInput,
     worker: SinkWorker,
@@ -81,9 +84,9 @@ pub struct Processor {
     unrouted: u64,
     ticks: u64,
     decode_time: Duration,
-    on_fused: Option<Box<dyn FnMut(&FusedFrame) + Send>>,
-    on_datagram: Option<Box<dyn FnMut(&Datagram) + Send>>,
-    on_scan: Option<Box<dyn FnMut(&Scan) + Send>>,
+    on_fused: Option<Hook<FusedFrame>>,
+    on_datagram: Option<Hook<Datagram>>,
+    on_scan: Option<Hook<Scan>>,
 }
 
 impl Processor {

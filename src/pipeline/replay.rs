@@ -9,8 +9,7 @@ use std::thread;
 use crossbeam_channel::{Receiver, bounded};
 
 use crate::ingest::{
-    CaptureError, CaptureReader, CaptureStats, Datagram, DatagramOrigin, Pacer,
-    replay_progress_bar,
+    CaptureError, CaptureReader, CaptureStats, Datagram, DatagramOrigin, Pacer, replay_progress_bar,
 };
 use crate::time::Timestamp;
 

@@ -71,10 +71,9 @@ impl Router {
         // A wrong-sized datagram on a lidar port still belongs to that sensor: its decoder
         // reports the size error with the sensor's name.
         if lidar.is_none() && imu.is_none() {
-            lidar = self
-                .entries
-                .iter()
-                .position(|e| e.lidar_port == port && port != 0 && e.source.is_none_or(|s| s == ip));
+            lidar = self.entries.iter().position(|e| {
+                e.lidar_port == port && port != 0 && e.source.is_none_or(|s| s == ip)
+            });
         }
         lidar
             .map(|i| (i, Channel::Lidar))

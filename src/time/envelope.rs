@@ -100,7 +100,10 @@ impl EnvelopeEstimator {
         };
         let (offset, skew) = match line {
             Some((a, b)) => (a.delay_ns as f64 + b * (anchor - a.sensor_ns) as f64, b),
-            None => (pts.iter().map(|p| p.delay_ns).min().unwrap_or(0) as f64, 0.0),
+            None => (
+                pts.iter().map(|p| p.delay_ns).min().unwrap_or(0) as f64,
+                0.0,
+            ),
         };
         // Residuals above the line are queueing delay plus jitter of the minima; their
         // mean is a fair one-sigma for where the true offset sits.
@@ -165,7 +168,8 @@ mod tests {
         let mut worst = 0i64;
         for i in 0..(640 * 20) {
             let sensor = 3_000_000_000_000i64 + i * 1_562_500;
-            let true_host = sensor + true_offset + (skew * (sensor - 3_000_000_000_000) as f64) as i64;
+            let true_host =
+                sensor + true_offset + (skew * (sensor - 3_000_000_000_000) as f64) as i64;
             let queue = (rng.random::<f64>().powi(4) * 1_000_000.0) as i64;
             est.push(sensor, true_host + 20_000 + queue);
             if i > 640 * 10 {

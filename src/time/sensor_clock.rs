@@ -95,7 +95,11 @@ impl SensorClock {
         let t = fit.map(i64::try_from(sensor_ns).ok()?);
         // The host's own error dominates; the fit's spread adds to it.
         let sigma = self.host_sigma_ns + fit.sigma_ns as i64;
-        Some(Stamp::new(Timestamp::from_ns(t), sigma, ClockSource::FreeRunning))
+        Some(Stamp::new(
+            Timestamp::from_ns(t),
+            sigma,
+            ClockSource::FreeRunning,
+        ))
     }
 }
 

@@ -71,7 +71,11 @@ impl LiveStreamer {
     /// thread a bounded number of packets ahead, so pacing is not disturbed by it.
     pub fn run(&self, sim: &Simulation, stop: &AtomicBool) -> Result<LiveReport, SimError> {
         let sockets = self.sockets(sim)?;
-        let lookahead = if self.anchored { ANCHORED_LOOKAHEAD } else { LOOKAHEAD };
+        let lookahead = if self.anchored {
+            ANCHORED_LOOKAHEAD
+        } else {
+            LOOKAHEAD
+        };
         let (tx, rx) = sync_channel::<Result<SimPacket, SimError>>(lookahead);
         std::thread::scope(|scope| {
             scope.spawn(move || {
@@ -148,9 +152,7 @@ impl LiveStreamer {
                     report.packets_sent += 1;
                     report.bytes_sent += len as u64;
                 }
-                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {
-                    report.refused += 1
-                }
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => report.refused += 1,
                 Err(source) => {
                     return Err(SimError::Udp {
                         sensor: sim.sensors()[p.sensor].name().to_string(),
