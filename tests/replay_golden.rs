@@ -98,9 +98,21 @@ fn every_golden_capture_decodes_exactly_through_replay() {
                 u64_of(g, "valid_columns"),
                 "{stem} {id}"
             );
-            assert_eq!(s.first_column_ts, u64_of(g, "ts_first"), "{stem} {id}");
-            assert_eq!(s.last_column_ts, u64_of(g, "ts_last"), "{stem} {id}");
-            assert_eq!(s.column_ts_sum, u64_of(g, "ts_sum_valid"), "{stem} {id}");
+            assert_eq!(
+                s.telemetry.first_column_ts,
+                u64_of(g, "ts_first"),
+                "{stem} {id}"
+            );
+            assert_eq!(
+                s.telemetry.last_column_ts,
+                u64_of(g, "ts_last"),
+                "{stem} {id}"
+            );
+            assert_eq!(
+                s.telemetry.column_ts_sum,
+                u64_of(g, "ts_sum_valid"),
+                "{stem} {id}"
+            );
             assert_eq!(s.range_sum_mm, u64_of(g, "range_sum"), "{stem} {id}");
             assert_eq!(s.range_nonzero, u64_of(g, "range_nonzero"), "{stem} {id}");
             for px in g["samples"].as_array().unwrap() {
@@ -174,4 +186,25 @@ fn two_sensors_on_one_port_are_told_apart() {
         }
         assert_ne!(report.sensors[0].frames[0].frame_id, u32::MAX);
     }
+}
+
+#[test]
+fn thermal_and_shot_limiting_state_reaches_the_report() {
+    let Some(dir) = common::shared_data("ouster") else {
+        return;
+    };
+    let d = decode(
+        &dir.join("shot_limiting_test.pcap"),
+        &dir.join("shot_limiting_test.json"),
+    );
+    let t = d.log[0].telemetry;
+    assert_eq!(
+        (
+            t.countdown_thermal_shutdown,
+            t.thermal_shutdown,
+            t.shot_limiting,
+            t.alert_flags
+        ),
+        (5, 1, 1, 0x98)
+    );
 }

@@ -96,20 +96,34 @@ pub fn inspect_text(r: &InspectReport) -> String {
         );
         let _ = writeln!(
             s,
-            "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20}",
-            "frame_id", "cols", "missing", "range_sum_mm", "nonzero", "first_col_ts", "last_col_ts"
+            "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20} {:>5} {:>7} {:>4}",
+            "frame_id",
+            "cols",
+            "missing",
+            "range_sum_mm",
+            "nonzero",
+            "first_col_ts",
+            "last_col_ts",
+            "alert",
+            "thermal",
+            "shot"
         );
         for f in &se.frames {
+            let t = &f.telemetry;
             let _ = writeln!(
                 s,
-                "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20}",
+                "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20} {:>#5x} {:>4}/{:<2} {:>4}",
                 f.frame_id,
                 f.valid_columns,
                 f.missing_packets,
                 f.range_sum_mm,
                 f.range_nonzero,
-                f.first_column_ts,
-                f.last_column_ts
+                t.first_column_ts,
+                t.last_column_ts,
+                t.alert_flags,
+                t.thermal_shutdown,
+                t.countdown_thermal_shutdown,
+                t.shot_limiting
             );
         }
     }

@@ -41,8 +41,21 @@ pub struct OusterSource {
     sy: Vec<f32>,
     sz: Vec<f32>,
     stats: SourceStats,
-    /// First, last and sum of the valid raw column timestamps of the newest scan.
-    last_span: (u64, u64, u64),
+    last: FrameTelemetry,
+}
+
+/// What the newest frame said about itself beyond its pixels: raw column time span and
+/// the sensor's alert, thermal and shot-limiting state (0 for LEGACY, which has no header).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct FrameTelemetry {
+    pub first_column_ts: u64,
+    pub last_column_ts: u64,
+    pub column_ts_sum: u64,
+    pub alert_flags: u8,
+    pub countdown_thermal_shutdown: u8,
+    pub countdown_shot_limiting: u8,
+    pub thermal_shutdown: u8,
+    pub shot_limiting: u8,
 }
 
 impl OusterSource {
@@ -77,7 +90,7 @@ impl OusterSource {
             sy: vec![0.0; n],
             sz: vec![0.0; n],
             stats: SourceStats::default(),
-            last_span: (0, 0, 0),
+            last: FrameTelemetry::default(),
         })
     }
 
@@ -101,10 +114,9 @@ impl OusterSource {
         &self.stats
     }
 
-    /// First, last and sum of the valid raw (sensor-clock) column timestamps of the
-    /// newest scan.
-    pub fn last_frame_column_span(&self) -> (u64, u64, u64) {
-        self.last_span
+    /// Raw column time span and sensor state of the newest scan.
+    pub fn last_frame(&self) -> FrameTelemetry {
+        self.last
     }
 
     /// One lidar datagram. Its last valid column's stamp against the receive time feeds the
@@ -159,11 +171,16 @@ impl OusterSource {
                 .filter(|(v, _)| **v)
                 .map(|(_, &t)| t)
         };
-        self.last_span = (
-            valid_ts().min().unwrap_or(0),
-            valid_ts().max().unwrap_or(0),
-            valid_ts().fold(0u64, u64::wrapping_add),
-        );
+        self.last = FrameTelemetry {
+            first_column_ts: valid_ts().min().unwrap_or(0),
+            last_column_ts: valid_ts().max().unwrap_or(0),
+            column_ts_sum: valid_ts().fold(0u64, u64::wrapping_add),
+            alert_flags: frame.alert_flags,
+            countdown_thermal_shutdown: frame.countdown_thermal_shutdown,
+            countdown_shot_limiting: frame.countdown_shot_limiting,
+            thermal_shutdown: frame.thermal_shutdown,
+            shot_limiting: frame.shot_limiting,
+        };
         let scan = build_scan(
             self.id,
             &self.info,

@@ -28,10 +28,9 @@ pub struct ScanSummary {
     pub missing_packets: u32,
     pub range_sum_mm: u64,
     pub range_nonzero: u64,
-    pub first_column_ts: u64,
-    pub last_column_ts: u64,
-    /// Sum of the raw timestamps of the valid columns.
-    pub column_ts_sum: u64,
+    /// Raw column time span and the sensor's alert/thermal/shot-limiting state.
+    #[serde(flatten)]
+    pub telemetry: super::ouster_source::FrameTelemetry,
     /// Frame stamp on the common timebase (TAI ns) and its one-sigma uncertainty.
     pub stamp_tai_ns: i64,
     pub stamp_sigma_ns: i64,
@@ -284,7 +283,7 @@ fn summarise(src: &OusterSource, scan: &Scan) -> ScanSummary {
         sum += u64::from(r);
         nz += u64::from(r != 0);
     }
-    let (first, last, ts_sum) = src.last_frame_column_span();
+
     ScanSummary {
         sensor: src.name.clone(),
         frame_id: scan.frame_id,
@@ -292,9 +291,7 @@ fn summarise(src: &OusterSource, scan: &Scan) -> ScanSummary {
         missing_packets: scan.missing_packets,
         range_sum_mm: sum,
         range_nonzero: nz,
-        first_column_ts: first,
-        last_column_ts: last,
-        column_ts_sum: ts_sum,
+        telemetry: src.last_frame(),
         stamp_tai_ns: scan.stamp.t.ns(),
         stamp_sigma_ns: scan.stamp.sigma_ns,
         clock_source: scan.stamp.source,
