@@ -1,6 +1,8 @@
 //! twinfuse-ouster: sans-IO decoder for Ouster OS-series lidar and IMU packets. No sockets,
 //! files, clocks or async runtime: bytes in, typed values out; the daemon's ingest layer owns
-//! the I/O and passes each datagram in.
+//! the I/O and passes each datagram in. Time only enters as the timestamps inside packets.
+//! Errors are small `Copy` values with byte offsets ([`PacketError`]); metadata errors name
+//! the JSON key ([`MetadataError`]).
 //!
 //! # Layers
 //!
@@ -14,8 +16,11 @@
 //!    share a port. `emit` is the inverse: [`PacketFormat::emit_lidar`] from
 //!    [`HeaderRepr`]/[`ColumnRepr`]/[`PixelRepr`].
 //! 4. [`imu`]: [`ImuPacket`] (LEGACY and ACCEL32_GYRO32_NMEA) -> [`ImuSample`] in m/s^2, rad/s.
-//! 5. [`assembler`]: [`FrameAssembler`] collects packets into [`LidarFrame`]s ([`frame`]) (staggered,
-//!    structure of arrays, row-major), counting every loss in [`AssemblerStats`].
+//! 5. [`assembler`]: [`FrameAssembler`] validates each packet (size, type, CRC, serial,
+//!    measurement ids) and copies it into [`LidarFrame`]s ([`frame`]) (staggered,
+//!    structure of arrays, row-major), counting every loss in [`AssemblerStats`]. The copy
+//!    (private `decode`) is one kernel driven by the `PacketFormat` table; for the known
+//!    layouts the table's values are fed to it as compile-time constants.
 //! 6. [`xyz`] and [`destagger`](mod@destagger): [`XyzLut`] turns a range image into sensor-frame
 //!    points; [`destagger()`]/[`stagger`] move between staggered and azimuth-aligned images.
 //!
