@@ -523,3 +523,44 @@ fn xyz_matches_the_formula_and_is_nan_without_return() {
     let mut short = vec![0f32; 1500];
     lut.compute(&range, &mut short.clone(), &mut short.clone(), &mut short);
 }
+
+/// Garbage of the right size (and every truncation of a real packet) never panics: each
+/// push is either accepted or a counted error, for every profile.
+#[test]
+fn garbage_never_panics() {
+    let mut state = 0x1234_5678_9abc_def0u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    for profile in LidarProfile::ALL {
+        let s = Sensor::new(profile, 16, 512, None);
+        let mut asm = FrameAssembler::new(&s.info).unwrap();
+        let good = s.packet(1, 0);
+        for len in (0..good.len()).step_by(97) {
+            assert!(asm.push(&good[..len]).is_err());
+        }
+        let mut errors = 0;
+        for _ in 0..200 {
+            let mut p: Vec<u8> = (0..good.len()).map(|_| next() as u8).collect();
+            if next() % 2 == 0 {
+                // Plausible header so the packet reaches the column checks and the copy.
+                p[..32].copy_from_slice(&good[..32.min(good.len())]);
+            }
+            errors += usize::from(asm.push(&p).is_err());
+            while let Some(f) = asm.pop_frame() {
+                asm.recycle(f);
+            }
+        }
+        let st = asm.stats();
+        let counted =
+            st.size_errors + st.type_errors + st.crc_errors + st.id_mismatch + st.column_errors;
+        assert!(
+            counted >= errors as u64,
+            "{profile:?}: every error is counted"
+        );
+        let _ = asm.flush();
+    }
+}
