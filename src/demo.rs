@@ -11,8 +11,8 @@ use twinfuse_sim::http_sensor::FakeOusterHttp;
 use twinfuse_sim::{LiveStreamer, SimConfig, Simulation, Truth};
 
 use crate::config::{
-    Config, DaemonConfig, Extrinsic, FillChoice, FusionConfig, SensorConfig, SensorKind,
-    SinkConfig, SinkFormat, SinkInput,
+    Config, DaemonConfig, Extrinsic, FillChoice, FusionConfig, SensorConfig, SinkConfig,
+    SinkFormat, SinkInput,
 };
 use crate::fuse::frame::FusedFrame;
 use crate::pipeline::live::{LiveError, LiveSummary, start_live_with};
@@ -95,22 +95,14 @@ fn demo_config(sim: &Simulation, hosts: &[String], opts: &DemoOptions) -> Config
         .map(|(i, o)| {
             let m = o.config().mounting;
             SensorConfig {
-                name: o.config().name.clone(),
-                kind: SensorKind::Ouster,
                 host: Some(hosts[i].clone()),
-                metadata: None,
                 bind: Some(([127, 0, 0, 1], 0).into()),
                 imu_bind: Some(([127, 0, 0, 1], 0).into()),
-                source: None,
-                port: None,
-                multicast: None,
-                rcvbuf_bytes: 8 << 20,
-                configure: None,
-                ptp_timescale: Default::default(),
                 extrinsic: Extrinsic {
                     xyz: m.xyz_m,
                     rpy_deg: m.rpy_deg,
                 },
+                ..SensorConfig::ouster(o.config().name.clone())
             }
         })
         .collect::<Vec<_>>();

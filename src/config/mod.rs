@@ -139,6 +139,28 @@ fn default_rcvbuf() -> usize {
     8 << 20
 }
 
+impl SensorConfig {
+    /// An Ouster sensor named `name` with every optional key at its default; callers that
+    /// build configs in code (inspect, the demo) set what they need.
+    pub fn ouster(name: impl Into<String>) -> Self {
+        Self {
+            name: name.into(),
+            kind: SensorKind::Ouster,
+            host: None,
+            metadata: None,
+            bind: None,
+            imu_bind: None,
+            source: None,
+            port: None,
+            multicast: None,
+            rcvbuf_bytes: default_rcvbuf(),
+            configure: None,
+            ptp_timescale: PtpTimescale::default(),
+            extrinsic: Extrinsic::default(),
+        }
+    }
+}
+
 #[derive(Clone, Debug, Default, Deserialize, PartialEq, Eq)]
 #[serde(deny_unknown_fields)]
 pub struct OusterConfigure {

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use serde::Serialize;
 use twinfuse_ouster::SensorInfo;
 
-use crate::config::{Config, DaemonConfig, SensorConfig, SensorKind};
+use crate::config::{Config, DaemonConfig, SensorConfig};
 use crate::ingest::Datagram;
 
 use super::build::{SensorSetup, build_processor};
@@ -111,22 +111,12 @@ pub fn config_for_metadata(files: &[PathBuf]) -> Config {
         .iter()
         .enumerate()
         .map(|(i, m)| SensorConfig {
-            name: m
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| format!("sensor{i}")),
-            kind: SensorKind::Ouster,
-            host: None,
             metadata: Some(m.clone()),
-            bind: None,
-            imu_bind: None,
-            source: None,
-            port: None,
-            multicast: None,
-            rcvbuf_bytes: 8 << 20,
-            configure: None,
-            ptp_timescale: Default::default(),
-            extrinsic: Default::default(),
+            ..SensorConfig::ouster(
+                m.file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| format!("sensor{i}")),
+            )
         })
         .collect();
     Config {
