@@ -189,6 +189,19 @@ fn check_shape(frame: &FusedFrame) -> Result<usize, FillError> {
     Ok(expected)
 }
 
+/// The frame's per-pixel arrays as separate slices, so their pointers and lengths stay in
+/// registers (through `&mut FusedFrame` the compiler reloads them from the struct after
+/// every store into a channel).
+struct Channels<'a> {
+    /// x, y, z, range_m, signal, reflectivity, near_ir.
+    f: [&'a mut [f32]; 7],
+    t: &'a mut [u32],
+    mask: &'a mut [u8],
+    source: &'a [u8],
+}
+
+const RANGE: usize = 3;
+
 /// The single pass. Only MEASURED pixels are read as neighbours and only EMPTY ones
 /// written, so the result does not depend on the order pixels are visited in (no cascade).
 fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError> {
@@ -196,6 +209,25 @@ fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError
     check_shape(frame)?;
     let mut stats = FillStats::default();
     let (h, w) = (frame.height, frame.width);
+    let FusedFrame {
+        x,
+        y,
+        z,
+        range_m,
+        signal,
+        reflectivity,
+        near_ir,
+        t_rel_ns,
+        source,
+        mask,
+        ..
+    } = frame;
+    let mut ch = Channels {
+        f: [x, y, z, range_m, signal, reflectivity, near_ir].map(|v| v.as_mut_slice()),
+        t: t_rel_ns,
+        mask,
+        source,
+    };
     for row in 0..h {
         let base = row * w;
         // Out-of-frame neighbours point at the pixel itself, which is EMPTY (never used).
@@ -206,7 +238,7 @@ fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError
             // Most pixels are measured: test 8 mask bytes at once. For values 0..=3 a byte
             // has bit 0 or 1 set unless it is EMPTY; every hit is re-checked below.
             let step = (w - col).min(8);
-            let mut hits = match frame.mask[base + col..].first_chunk::<8>() {
+            let mut hits = match ch.mask[base + col..].first_chunk::<8>() {
                 Some(bytes) if step == 8 => {
                     let word = u64::from_le_bytes(*bytes);
                     !(word | ((word >> 1) & 0x7F7F_7F7F_7F7F_7F7F)) & LOW
@@ -217,13 +249,19 @@ fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError
                 let c = col + (hits.trailing_zeros() / 8) as usize;
                 hits &= hits - 1;
                 let i = base + c;
-                if frame.mask[i] != mask::EMPTY || frame.source[i] == NO_SOURCE {
+                if ch.mask[i] != mask::EMPTY || ch.source[i] == NO_SOURCE {
                     continue;
                 }
                 // Column index wraps: the image is a 360 degree panorama.
                 let left = if c == 0 { i + w - 1 } else { i - 1 };
                 let right = if c + 1 == w { base } else { i + 1 };
-                fill_pixel(frame, i, [left, right, i - up, i + down], rule, &mut stats);
+                fill_pixel(
+                    &mut ch,
+                    i,
+                    [left, right, i - up, i + down],
+                    rule,
+                    &mut stats,
+                );
             }
             col += step;
         }
@@ -232,20 +270,20 @@ fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError
 }
 
 #[inline(always)]
-fn fill_pixel(frame: &mut FusedFrame, i: usize, nb: [usize; 4], rule: Rule, stats: &mut FillStats) {
+fn fill_pixel(ch: &mut Channels<'_>, i: usize, nb: [usize; 4], rule: Rule, stats: &mut FillStats) {
     stats.candidates += 1;
-    let measured = nb.map(|j| frame.mask[j] == mask::MEASURED);
+    let measured = nb.map(|j| ch.mask[j] == mask::MEASURED);
     let valid = (0..4).fold(0u8, |v, k| v | (u8::from(measured[k]) << k));
     // The paper's rule does not look at ranges: skip their loads.
     let ranges = match rule {
         Rule::Paper => [0.0; 4],
         Rule::EdgeAware { .. } => {
-            [0, 1, 2, 3].map(|k| keep(frame.range_m[nb[k]], ones_if(measured[k])))
+            [0, 1, 2, 3].map(|k| keep(ch.f[RANGE][nb[k]], ones_if(measured[k])))
         }
     };
     match rule.choose(valid, &ranges) {
         Choice::Use(bits) => {
-            write_mean(frame, i, &nb, bits);
+            write_mean(ch, i, &nb, bits);
             stats.filled += 1;
         }
         Choice::NoNeighbour => stats.no_neighbour += 1,
@@ -274,40 +312,42 @@ const INV: [f32; 5] = [0.0, 1.0, 0.5, 1.0 / 3.0, 0.25];
 /// (Measured alternatives: channel-major batches were 20 % slower; filling each row right
 /// after the merge wrote the row below it, while the rows are in cache, gained nothing.)
 #[inline(always)]
-fn write_mean(frame: &mut FusedFrame, i: usize, nb: &[usize; 4], bits: u8) {
+fn write_mean(ch: &mut Channels<'_>, i: usize, nb: &[usize; 4], bits: u8) {
     let m = [1, 2, 4, 8].map(|b| ones_if(bits & b != 0));
     let n = COUNT[usize::from(bits & 15)];
     let inv = INV[usize::from(n)];
     let mean = |c: &[f32]| {
-        (keep(c[nb[0]], m[0]) + keep(c[nb[1]], m[1]))
-            + (keep(c[nb[2]], m[2]) + keep(c[nb[3]], m[3]))
-    } * inv;
-    let t = |k: usize| u64::from(frame.t_rel_ns[nb[k]] & m[k]);
-    let t_sum = t(0) + t(1) + t(2) + t(3);
+        ((keep(c[nb[0]], m[0]) + keep(c[nb[1]], m[1]))
+            + (keep(c[nb[2]], m[2]) + keep(c[nb[3]], m[3])))
+            * inv
+    };
+    let [x, y, z, r, sig, refl, nir] = &mut ch.f;
     let v = [
-        mean(&frame.x),
-        mean(&frame.y),
-        mean(&frame.z),
-        mean(&frame.range_m),
-        mean(&frame.signal),
-        mean(&frame.reflectivity),
-        mean(&frame.near_ir),
+        mean(x),
+        mean(y),
+        mean(z),
+        mean(r),
+        mean(sig),
+        mean(refl),
+        mean(nir),
     ];
-    frame.x[i] = v[0];
-    frame.y[i] = v[1];
-    frame.z[i] = v[2];
-    frame.range_m[i] = v[3];
-    frame.signal[i] = v[4];
-    frame.reflectivity[i] = v[5];
-    frame.near_ir[i] = v[6];
+    let t = |k: usize| u64::from(ch.t[nb[k]] & m[k]);
+    let t = t(0) + t(1) + t(2) + t(3);
+    x[i] = v[0];
+    y[i] = v[1];
+    z[i] = v[2];
+    r[i] = v[3];
+    sig[i] = v[4];
+    refl[i] = v[5];
+    nir[i] = v[6];
     // Division by constants: a 64-bit `div` costs more than the rest of the pixel.
-    frame.t_rel_ns[i] = match n {
-        2 => t_sum / 2,
-        3 => t_sum / 3,
-        4 => t_sum / 4,
-        _ => t_sum,
+    ch.t[i] = match n {
+        2 => t / 2,
+        3 => t / 3,
+        4 => t / 4,
+        _ => t,
     } as u32;
-    frame.mask[i] = mask::FILLED;
+    ch.mask[i] = mask::FILLED;
 }
 
 #[cfg(test)]
