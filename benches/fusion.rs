@@ -1,9 +1,11 @@
 //! Organized fusion of one 64 x 1024 frame from two synthetic OS1-32 scans (~10 % no-return
 //! pixels, scattered and in patches): merge alone, merge + paper fill, merge + edge-aware
-//! fill, beside a memcpy of all the fused frame's channels.
+//! fill, beside a memcpy of all the fused frame's channels; in wall time and thread CPU time.
 
 use std::hint::black_box;
+use std::time::Duration;
 
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use twinfuse::fuse::fill::{EdgeAwareFill, PaperFill};
 use twinfuse::fuse::frame::{FusedFrame, mask};
@@ -60,7 +62,56 @@ fn copy_frame(src: &FusedFrame, dst: &mut FusedFrame) {
     dst.mask.copy_from_slice(&src.mask);
 }
 
-fn bench_fusion(c: &mut Criterion) {
+/// Thread CPU time. On a shared machine wall time also counts the time other processes hold
+/// the core; this counts only the benchmark thread's own execution (cache interference from
+/// the others remains).
+struct ThreadCpuTime;
+
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid, exclusive pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "CLOCK_THREAD_CPUTIME_ID unavailable");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+impl Measurement for ThreadCpuTime {
+    type Intermediate = u64;
+    type Value = Duration;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, start: u64) -> Duration {
+        Duration::from_nanos(thread_cpu_ns().saturating_sub(start))
+    }
+    fn add(&self, a: &Duration, b: &Duration) -> Duration {
+        *a + *b
+    }
+    fn zero(&self) -> Duration {
+        Duration::ZERO
+    }
+    fn to_f64(&self, value: &Duration) -> f64 {
+        value.as_nanos() as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        // Same unit (ns) as wall time, so its formatter applies.
+        static WALL: WallTime = WallTime;
+        WALL.formatter()
+    }
+}
+
+fn wall(c: &mut Criterion) {
+    bench_fusion(c, "fusion_64x1024");
+}
+
+fn cpu(c: &mut Criterion<ThreadCpuTime>) {
+    bench_fusion(c, "fusion_64x1024_cpu");
+}
+
+fn bench_fusion<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let (merger, set) = setup();
     let mut out = merger.new_frame();
     merger.merge_into(&set, &mut out).expect("merge");
@@ -73,7 +124,7 @@ fn bench_fusion(c: &mut Criterion) {
         frame_bytes(&out)
     );
     let src = out.clone();
-    let mut g = c.benchmark_group("fusion_64x1024");
+    let mut g = c.benchmark_group(group);
     g.throughput(Throughput::Bytes(frame_bytes(&out) as u64));
     g.bench_function("memcpy_frame", |b| {
         b.iter(|| copy_frame(black_box(&src), &mut out))
@@ -97,5 +148,10 @@ fn bench_fusion(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_fusion);
-criterion_main!(benches);
+criterion_group!(wall_time, wall);
+criterion_group! {
+    name = cpu_time;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = cpu
+}
+criterion_main!(wall_time, cpu_time);
