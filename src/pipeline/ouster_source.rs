@@ -156,7 +156,8 @@ impl OusterSource {
         None
     }
 
-    /// At end of input: the frame still being assembled.
+    /// At end of input: the oldest frame still being assembled; any further frames the
+    /// flush released (held-back packets of a later frame) come from [`Self::pop_scan`].
     pub fn flush(&mut self) -> Option<Scan> {
         let frame = self.assembler.flush()?;
         self.frame_to_scan(frame)

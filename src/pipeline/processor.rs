@@ -198,6 +198,11 @@ impl Processor {
             if let Some(scan) = self.sources[i].flush() {
                 self.accept_scan(i, scan);
             }
+            // The assembler's flush can release several frames (the one in progress and the
+            // one of packets held back behind it); all but the first wait in its queue.
+            while let Some(scan) = self.sources[i].pop_scan() {
+                self.accept_scan(i, scan);
+            }
         }
         let far = now.saturating_add_ns(3_600_000_000_000);
         self.run_fusion(far);
