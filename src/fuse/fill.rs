@@ -12,6 +12,8 @@ pub enum FillError {
         len: usize,
         expected: usize,
     },
+    #[error("fused frame of {height} x {width} pixels does not fit in memory")]
+    TooLarge { height: usize, width: usize },
 }
 
 /// What a fill pass did.
@@ -164,7 +166,10 @@ impl Rule {
 }
 
 fn check_shape(frame: &FusedFrame) -> Result<usize, FillError> {
-    let expected = frame.height * frame.width;
+    let (height, width) = (frame.height, frame.width);
+    let expected = height
+        .checked_mul(width)
+        .ok_or(FillError::TooLarge { height, width })?;
     let lens = [
         ("x", frame.x.len()),
         ("y", frame.y.len()),
@@ -562,6 +567,19 @@ mod tests {
         assert_eq!(cfg.edge_aware.relative, 0.1);
         assert_eq!(cfg.edge_aware.max_range_diff_m, 0.3);
         assert!(serde_json::from_str::<FillConfig>(r#"{"method":"bilinear"}"#).is_err());
+    }
+
+    #[test]
+    fn absurd_dimensions_are_an_error() {
+        let mut f = frame(1, 3, &[1.0, N, 1.0], &[]);
+        (f.height, f.width) = (usize::MAX, 2);
+        assert_eq!(
+            PaperFill.fill(&mut f),
+            Err(FillError::TooLarge {
+                height: usize::MAX,
+                width: 2
+            })
+        );
     }
 
     #[test]

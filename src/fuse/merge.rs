@@ -94,6 +94,8 @@ pub enum MergeError {
     },
     #[error("sensor {index}: width and beam count must be positive")]
     EmptyGeometry { index: usize },
+    #[error("fused frame of {rows} x {width} pixels does not fit in memory")]
+    TooLarge { rows: usize, width: usize },
     #[error("sensor {index}: beam altitude of row {row} is not finite")]
     BadAltitude { index: usize, row: usize },
     #[error("set has {got} scans, merger has {expected} sensors")]
@@ -160,6 +162,12 @@ impl OrganizedMerger {
             }
         }
         keyed.sort_by_key(|&(key, index, row)| (std::cmp::Reverse(key), index, row));
+        if keyed.len().checked_mul(width).is_none() {
+            return Err(MergeError::TooLarge {
+                rows: keyed.len(),
+                width,
+            });
+        }
         let rows = keyed.into_iter().map(|(_, i, r)| (i, r)).collect();
         let col_shift = sensors
             .iter()
