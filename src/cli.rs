@@ -107,12 +107,22 @@ fn cmd_inspect(capture: &Path, mut metadata: Vec<PathBuf>, json: bool) -> Result
     let cfg = config_for_metadata(&metadata);
     let setups = load_sensors(&cfg, false)?;
     let report = inspect(&cfg, &setups, &[capture.to_owned()])?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+    let text = if json {
+        serde_json::to_string_pretty(&report)? + "\n"
     } else {
-        print!("{}", report::inspect_text(&report));
-    }
+        report::inspect_text(&report)
+    };
+    print_stdout(&text)?;
     fail_on_capture_errors(&report)
+}
+
+/// Writes to stdout; a reader that went away (`inspect ... | head`) is not an error.
+fn print_stdout(text: &str) -> Result<()> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other?),
+    }
 }
 
 fn fail_on_capture_errors(report: &InspectReport) -> Result<()> {

@@ -23,60 +23,11 @@ use twinfuse::pipeline::inspect::{config_for_metadata, inspect};
 use twinfuse::pipeline::{ReplayOptions, ReplayReport, build_processor, load_sensors, replay};
 use twinfuse::scan::Scan;
 use twinfuse_ouster::{LidarPacket, PacketFormat, stagger};
-use twinfuse_sim::{SimConfig, Truth, write_pcap};
 
-/// Seconds of the demo rig: six full frames of the left unit, partial ones on the right.
-const SIM_SECONDS: f64 = 0.3;
 /// The demo rig's left unit (PTP clock, so a rejected packet cannot move any stamp).
 const LEFT: usize = 0;
 
-// ---- the simulated capture, made once per test binary and kept in memory ----
-
-struct SimCapture {
-    pcap: Vec<u8>,
-    /// (file name, text) of each sensor's metadata, in sensor order.
-    metadata: Vec<(String, String)>,
-    truth: Truth,
-}
-
-fn sim() -> &'static SimCapture {
-    static SIM: OnceLock<SimCapture> = OnceLock::new();
-    SIM.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("demo.pcap");
-        let truth = write_pcap(SimConfig::dual_os1_32_demo(), SIM_SECONDS, &path).unwrap();
-        let metadata = truth
-            .sensors
-            .iter()
-            .map(|s| {
-                let name = s.metadata_file.clone().expect("sim writes metadata");
-                let text = std::fs::read_to_string(dir.path().join(&name)).unwrap();
-                (name, text)
-            })
-            .collect();
-        SimCapture {
-            pcap: std::fs::read(&path).unwrap(),
-            metadata,
-            truth,
-        }
-    })
-}
-
-/// Writes `pcap` as `dir/<name>` and the sim's metadata beside it.
-fn write_capture(dir: &Path, name: &str, pcap: &[u8]) -> (PathBuf, Vec<PathBuf>) {
-    let path = dir.join(name);
-    std::fs::write(&path, pcap).unwrap();
-    let metas = sim()
-        .metadata
-        .iter()
-        .map(|(file, text)| {
-            let p = dir.join(file);
-            std::fs::write(&p, text).unwrap();
-            p
-        })
-        .collect();
-    (path, metas)
-}
+use common::{sim, write_capture};
 
 /// The inspect report of the untouched sim capture, as JSON.
 fn clean_sim_report() -> &'static Value {
