@@ -48,9 +48,15 @@ fn udp_payloads(path: &PathBuf) -> Vec<Vec<u8>> {
 
 fn bench(c: &mut Criterion) {
     let dir = data_dir();
-    let (pcap, meta) = (dir.join(format!("{STEM}.pcap")), dir.join(format!("{STEM}.json")));
+    let (pcap, meta) = (
+        dir.join(format!("{STEM}.pcap")),
+        dir.join(format!("{STEM}.json")),
+    );
     let Ok(text) = std::fs::read_to_string(&meta) else {
-        eprintln!("ouster_decode: {} not found; nothing to benchmark", meta.display());
+        eprintln!(
+            "ouster_decode: {} not found; nothing to benchmark",
+            meta.display()
+        );
         return;
     };
     let info = SensorInfo::from_json(&text).expect("metadata of the benchmark capture");
@@ -61,7 +67,11 @@ fn bench(c: &mut Criterion) {
         .filter(|p| p.len() == size)
         .collect();
     if packets.len() != 64 {
-        eprintln!("ouster_decode: expected 64 lidar packets in {}, found {}", pcap.display(), packets.len());
+        eprintln!(
+            "ouster_decode: expected 64 lidar packets in {}, found {}",
+            pcap.display(),
+            packets.len()
+        );
         return;
     }
     let lut = XyzLut::new(&info);

@@ -1,6 +1,7 @@
 //! The fusion stage of the loop: scans of the configured spinning LiDARs go through
 //! synchronisation, organized merge and NaN fill, and leave as [`FusedFrame`]s.
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::config::{FillChoice, FusionConfig};
@@ -10,6 +11,10 @@ use crate::fuse::merge::{MergeSensor, OrganizedMerger};
 use crate::fuse::sync::{FrameSync, SyncConfig};
 use crate::scan::Scan;
 use crate::time::Timestamp;
+
+/// Frames kept for reuse: enough for every sink queue to hold a few without forcing new
+/// allocations, few enough to bound memory (about 2.3 MB per 64 x 1024 frame).
+const RECYCLE_DEPTH: usize = 8;
 
 /// Time spent in each stage, summed over the run.
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -43,6 +48,8 @@ pub struct FusionStage {
     paper: PaperFill,
     edge: EdgeAwareFill,
     seq: u64,
+    /// Frames handed out earlier, reused when no sink holds them any more.
+    recycled: Vec<Arc<FusedFrame>>,
     pub times: StageTimes,
     pub stats: FusionStats,
 }
@@ -84,6 +91,7 @@ impl FusionStage {
                 relative: cfg.edge_relative,
             },
             seq: 0,
+            recycled: Vec::new(),
             times: StageTimes::default(),
             stats: FusionStats::default(),
         })
@@ -103,19 +111,35 @@ impl FusionStage {
     }
 
     /// Runs sync at loop time `now`; every finished set becomes a fused frame.
-    pub fn poll(&mut self, now: Timestamp, mut emit: impl FnMut(FusedFrame)) {
+    /// A frame to merge into: one the sinks have let go of, else a new one. Frames are
+    /// shared with the sinks through `Arc`, so a frame is reused once they all dropped it.
+    fn take_frame(&mut self) -> Arc<FusedFrame> {
+        match self
+            .recycled
+            .iter()
+            .position(|f| Arc::strong_count(f) == 1 && Arc::weak_count(f) == 0)
+        {
+            Some(i) => self.recycled.swap_remove(i),
+            None => Arc::new(self.merger.new_frame()),
+        }
+    }
+
+    pub fn poll(&mut self, now: Timestamp, mut emit: impl FnMut(&Arc<FusedFrame>)) {
         while let Some(set) = self.sync.poll(now) {
-            let mut frame = self.merger.new_frame();
+            let mut shared = self.take_frame();
+            let Some(frame) = Arc::get_mut(&mut shared) else {
+                continue;
+            };
             let t0 = Instant::now();
-            if self.merger.merge_into(&set, &mut frame).is_err() {
+            if self.merger.merge_into(&set, frame).is_err() {
                 self.stats.merge_errors += 1;
                 continue;
             }
             let t1 = Instant::now();
             let filled = match self.fill {
                 FillChoice::None => Ok(()),
-                FillChoice::Paper => self.paper.fill(&mut frame).map(drop),
-                FillChoice::EdgeAware => self.edge.fill(&mut frame).map(drop),
+                FillChoice::Paper => self.paper.fill(frame).map(drop),
+                FillChoice::EdgeAware => self.edge.fill(frame).map(drop),
             };
             if filled.is_err() {
                 self.stats.fill_errors += 1;
@@ -126,8 +150,11 @@ impl FusionStage {
             self.times.frames += 1;
             frame.seq = self.seq;
             self.seq += 1;
-            self.account(&frame);
-            emit(frame);
+            self.account(&shared);
+            emit(&shared);
+            if self.recycled.len() < RECYCLE_DEPTH {
+                self.recycled.push(shared);
+            }
         }
     }
 

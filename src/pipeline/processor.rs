@@ -268,9 +268,9 @@ impl Processor {
         };
         fusion.poll(now, |frame| {
             if let Some(cb) = &mut self.on_fused {
-                cb(&frame);
+                cb(frame);
             }
-            self.send(SinkInput::Fused, SinkItem::Fused(Arc::new(frame)));
+            self.send(SinkInput::Fused, SinkItem::Fused(frame.clone()));
         });
         self.fusion = Some(fusion);
     }
