@@ -7,36 +7,6 @@ mod common;
 use serde_json::Value;
 use twinfuse_ouster::{FrameAssembler, LidarFrame, SensorInfo, XyzLut, destagger};
 
-/// (pcap stem, metadata file) of every unfragmented capture with a lidar golden.
-const CAPTURES: [(&str, &str); 11] = [
-    (
-        "OS-0-128-U1_v2.3.0_1024x10",
-        "OS-0-128-U1_v2.3.0_1024x10.json",
-    ),
-    (
-        "OS-0-32-U1_v2.2.0_1024x10",
-        "OS-0-32-U1_v2.2.0_1024x10.json",
-    ),
-    (
-        "OS-1-128_767798045_1024x10_20230712_120049",
-        "OS-1-128_767798045_1024x10_20230712_120049.json",
-    ),
-    ("OS-1-32-G_v2.1.1_1024x10", "OS-1-32-G_v2.1.1_1024x10.json"),
-    ("OS-1-64_1024x10_fw20", "OS-1-64_sensor_config_reduced.json"),
-    (
-        "OS-2-128-U1_v2.3.0_1024x10",
-        "OS-2-128-U1_v2.3.0_1024x10.json",
-    ),
-    (
-        "OS-2-32-U0_v2.0.0_1024x10",
-        "OS-2-32-U0_v2.0.0_1024x10.json",
-    ),
-    ("crc_test", "crc_test.json"),
-    ("shot_limiting_test", "shot_limiting_test.json"),
-    ("windowed_frame1", "windowed_frame1_0.json"),
-    ("windowed_frame2", "windowed_frame2_0.json"),
-];
-
 struct Decoded {
     info: SensorInfo,
     frames: Vec<LidarFrame>,
@@ -190,7 +160,7 @@ fn check_frame(stem: &str, info: &SensorInfo, f: &LidarFrame, g: &Value) {
 
 #[test]
 fn every_capture_matches_its_golden() {
-    for (stem, meta) in CAPTURES {
+    for &(stem, meta) in common::GOLDEN_CAPTURES {
         let Some((d, golden)) = decode(stem, meta) else {
             return;
         };

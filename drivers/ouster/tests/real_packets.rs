@@ -86,38 +86,13 @@ fn described_bits(fmt: &PacketFormat) -> Vec<u8> {
     mask
 }
 
-/// (capture, metadata, whether every byte must match: false where the firmware sets bits the
-/// format leaves undescribed: legacy range-word flags on FW <= 2.1, RNG19/RNG15 flag bits)
-const ROUND_TRIP: [(&str, &str); 9] = [
-    (
-        "OS-0-128-U1_v2.3.0_1024x10",
-        "OS-0-128-U1_v2.3.0_1024x10.json",
-    ),
-    (
-        "OS-0-32-U1_v2.2.0_1024x10",
-        "OS-0-32-U1_v2.2.0_1024x10.json",
-    ),
-    (
-        "OS-1-128_767798045_1024x10_20230712_120049",
-        "OS-1-128_767798045_1024x10_20230712_120049.json",
-    ),
-    ("OS-1-32-G_v2.1.1_1024x10", "OS-1-32-G_v2.1.1_1024x10.json"),
-    ("OS-1-64_1024x10_fw20", "OS-1-64_sensor_config_reduced.json"),
-    (
-        "OS-2-128-U1_v2.3.0_1024x10",
-        "OS-2-128-U1_v2.3.0_1024x10.json",
-    ),
-    (
-        "OS-2-32-U0_v2.0.0_1024x10",
-        "OS-2-32-U0_v2.0.0_1024x10.json",
-    ),
-    ("crc_test", "crc_test.json"),
-    ("shot_limiting_test", "shot_limiting_test.json"),
-];
+/// How many of the golden captures have their packets re-emitted: all but the windowed ones
+/// (their packets cover only part of a frame, which the round trip does not need).
+const ROUND_TRIP: usize = 9;
 
 #[test]
 fn parse_then_emit_reproduces_real_packets() {
-    for (stem, meta) in ROUND_TRIP {
+    for &(stem, meta) in &common::GOLDEN_CAPTURES[..ROUND_TRIP] {
         let Some(info) = info(meta) else { return };
         let fmt = PacketFormat::new(&info).unwrap();
         let Some(packets) = lidar_packets(stem, &fmt) else {

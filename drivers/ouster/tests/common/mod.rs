@@ -94,3 +94,33 @@ pub fn udp_datagrams(path: &PathBuf) -> Vec<Datagram> {
     }
     out
 }
+
+/// (pcap stem, metadata file) of every unfragmented capture with a lidar golden.
+pub const GOLDEN_CAPTURES: &[(&str, &str)] = &[
+    (
+        "OS-0-128-U1_v2.3.0_1024x10",
+        "OS-0-128-U1_v2.3.0_1024x10.json",
+    ),
+    (
+        "OS-0-32-U1_v2.2.0_1024x10",
+        "OS-0-32-U1_v2.2.0_1024x10.json",
+    ),
+    (
+        "OS-1-128_767798045_1024x10_20230712_120049",
+        "OS-1-128_767798045_1024x10_20230712_120049.json",
+    ),
+    ("OS-1-32-G_v2.1.1_1024x10", "OS-1-32-G_v2.1.1_1024x10.json"),
+    ("OS-1-64_1024x10_fw20", "OS-1-64_sensor_config_reduced.json"),
+    (
+        "OS-2-128-U1_v2.3.0_1024x10",
+        "OS-2-128-U1_v2.3.0_1024x10.json",
+    ),
+    (
+        "OS-2-32-U0_v2.0.0_1024x10",
+        "OS-2-32-U0_v2.0.0_1024x10.json",
+    ),
+    ("crc_test", "crc_test.json"),
+    ("shot_limiting_test", "shot_limiting_test.json"),
+    ("windowed_frame1", "windowed_frame1_0.json"),
+    ("windowed_frame2", "windowed_frame2_0.json"),
+];
