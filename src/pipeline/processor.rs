@@ -180,11 +180,13 @@ impl Processor {
     /// A tick of the loop clock: finished scans move on, sync and fusion run.
     pub fn tick(&mut self, now: Timestamp) {
         self.ticks += 1;
+        // Every scan finished since the last tick moves on: a backlog never lags behind.
         for i in 0..self.sources.len() {
-            let t0 = Instant::now();
-            let scan = self.sources[i].pop_scan();
-            self.decode_time += t0.elapsed();
-            if let Some(scan) = scan {
+            loop {
+                let t0 = Instant::now();
+                let scan = self.sources[i].pop_scan();
+                self.decode_time += t0.elapsed();
+                let Some(scan) = scan else { break };
                 self.accept_scan(i, scan);
             }
         }
