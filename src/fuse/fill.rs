@@ -210,8 +210,9 @@ const RANGE: usize = 3;
 /// The single pass. Only MEASURED pixels are read as neighbours and only EMPTY ones
 /// written, so the result does not depend on the order pixels are visited in (no cascade).
 fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError> {
-    const LOW: u64 = 0x0101_0101_0101_0101;
-    check_shape(frame)?;
+    const LOW: u128 = 0x0101_0101_0101_0101_0101_0101_0101_0101;
+    const HIGH7: u128 = 0x7F7F_7F7F_7F7F_7F7F_7F7F_7F7F_7F7F_7F7F;
+    let n = check_shape(frame)?;
     let mut stats = FillStats::default();
     let (h, w) = (frame.height, frame.width);
     let FusedFrame {
@@ -227,11 +228,21 @@ fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError
         mask,
         ..
     } = frame;
+    // Every slice cut to the same `n`: one bounds check on a neighbour index then covers
+    // all channels (with their own lengths, LLVM checked every load of a pixel separately).
     let mut ch = Channels {
-        f: [x, y, z, range_m, signal, reflectivity, near_ir].map(|v| v.as_mut_slice()),
-        t: t_rel_ns,
-        mask,
-        source,
+        f: [
+            &mut x[..n],
+            &mut y[..n],
+            &mut z[..n],
+            &mut range_m[..n],
+            &mut signal[..n],
+            &mut reflectivity[..n],
+            &mut near_ir[..n],
+        ],
+        t: &mut t_rel_ns[..n],
+        mask: &mut mask[..n],
+        source: &source[..n],
     };
     for row in 0..h {
         let base = row * w;
@@ -240,15 +251,15 @@ fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError
         let down = if row + 1 < h { w } else { 0 };
         let mut col = 0;
         while col < w {
-            // Most pixels are measured: test 8 mask bytes at once. For values 0..=3 a byte
+            // Most pixels are measured: test 16 mask bytes at once. For values 0..=3 a byte
             // has bit 0 or 1 set unless it is EMPTY; every hit is re-checked below.
-            let step = (w - col).min(8);
-            let mut hits = match ch.mask[base + col..].first_chunk::<8>() {
-                Some(bytes) if step == 8 => {
-                    let word = u64::from_le_bytes(*bytes);
-                    !(word | ((word >> 1) & 0x7F7F_7F7F_7F7F_7F7F)) & LOW
+            let step = (w - col).min(16);
+            let mut hits = match ch.mask[base + col..].first_chunk::<16>() {
+                Some(bytes) if step == 16 => {
+                    let word = u128::from_le_bytes(*bytes);
+                    !(word | ((word >> 1) & HIGH7)) & LOW
                 }
-                _ => (1u64 << (8 * step)).wrapping_sub(1) & LOW,
+                _ => (1u128 << (8 * step)).wrapping_sub(1) & LOW,
             };
             while hits != 0 {
                 let c = col + (hits.trailing_zeros() / 8) as usize;
@@ -277,13 +288,28 @@ fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError
 #[inline(always)]
 fn fill_pixel(ch: &mut Channels<'_>, i: usize, nb: [usize; 4], rule: Rule, stats: &mut FillStats) {
     stats.candidates += 1;
-    let measured = nb.map(|j| ch.mask[j] == mask::MEASURED);
-    let valid = (0..4).fold(0u8, |v, k| v | (u8::from(measured[k]) << k));
+    // Written out: `[T; 4]::map` here stayed an out-of-line call per pixel.
+    let measured = [
+        ch.mask[nb[0]] == mask::MEASURED,
+        ch.mask[nb[1]] == mask::MEASURED,
+        ch.mask[nb[2]] == mask::MEASURED,
+        ch.mask[nb[3]] == mask::MEASURED,
+    ];
+    let valid = u8::from(measured[0])
+        | (u8::from(measured[1]) << 1)
+        | (u8::from(measured[2]) << 2)
+        | (u8::from(measured[3]) << 3);
     // The paper's rule does not look at ranges: skip their loads.
     let ranges = match rule {
         Rule::Paper => [0.0; 4],
         Rule::EdgeAware { .. } => {
-            [0, 1, 2, 3].map(|k| keep(ch.f[RANGE][nb[k]], ones_if(measured[k])))
+            let r = &ch.f[RANGE];
+            [
+                keep(r[nb[0]], ones_if(measured[0])),
+                keep(r[nb[1]], ones_if(measured[1])),
+                keep(r[nb[2]], ones_if(measured[2])),
+                keep(r[nb[3]], ones_if(measured[3])),
+            ]
         }
     };
     match rule.choose(valid, &ranges) {
@@ -312,15 +338,24 @@ fn keep(v: f32, mask: u32) -> f32 {
 /// Neighbour count by bit pattern (baseline x86-64 has no popcnt), and inverse counts.
 const COUNT: [u8; 16] = [0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4];
 const INV: [f32; 5] = [0.0, 1.0, 0.5, 1.0 / 3.0, 0.25];
+/// `ceil(2^63 / n)`: `(t * DIV[n]) >> 63 == t / n` for every `t < 2^34` (a sum of four
+/// `u32`), as the rounding error `t / (n 2^63)` stays below the gap `1 / n` to the next
+/// integer. (`n = 0` never reaches a write: a choice to fill has a neighbour.)
+const DIV: [u64; 5] = [0, 1 << 63, 1 << 62, (1 << 63) / 3 + 1, 1 << 61];
 
 /// Mean over the neighbours in `bits`, all channels, every load before the first store.
 /// (Measured alternatives: channel-major batches were 20 % slower; filling each row right
 /// after the merge wrote the row below it, while the rows are in cache, gained nothing.)
 #[inline(always)]
 fn write_mean(ch: &mut Channels<'_>, i: usize, nb: &[usize; 4], bits: u8) {
-    let m = [1, 2, 4, 8].map(|b| ones_if(bits & b != 0));
-    let n = COUNT[usize::from(bits & 15)];
-    let inv = INV[usize::from(n)];
+    let m = [
+        ones_if(bits & LEFT != 0),
+        ones_if(bits & RIGHT != 0),
+        ones_if(bits & UP != 0),
+        ones_if(bits & DOWN != 0),
+    ];
+    let n = usize::from(COUNT[usize::from(bits & 15)]);
+    let inv = INV[n];
     let mean = |c: &[f32]| {
         ((keep(c[nb[0]], m[0]) + keep(c[nb[1]], m[1]))
             + (keep(c[nb[2]], m[2]) + keep(c[nb[3]], m[3])))
@@ -345,13 +380,9 @@ fn write_mean(ch: &mut Channels<'_>, i: usize, nb: &[usize; 4], bits: u8) {
     sig[i] = v[4];
     refl[i] = v[5];
     nir[i] = v[6];
-    // Division by constants: a 64-bit `div` costs more than the rest of the pixel.
-    ch.t[i] = match n {
-        2 => t / 2,
-        3 => t / 3,
-        4 => t / 4,
-        _ => t,
-    } as u32;
+    // A 64-bit `div` costs more than the rest of the pixel, and a branch between divisions
+    // by constants mispredicts on hole patterns: one multiply by a reciprocal instead.
+    ch.t[i] = ((u128::from(t) * u128::from(DIV[n])) >> 63) as u32;
     ch.mask[i] = mask::FILLED;
 }
 
@@ -567,6 +598,19 @@ mod tests {
         assert_eq!(cfg.edge_aware.relative, 0.1);
         assert_eq!(cfg.edge_aware.max_range_diff_m, 0.3);
         assert!(serde_json::from_str::<FillConfig>(r#"{"method":"bilinear"}"#).is_err());
+    }
+
+    #[test]
+    fn reciprocal_division_of_time_sums_is_exact() {
+        let max = 4 * u64::from(u32::MAX);
+        let edges = (0..200_000).chain(max - 200_000..=max);
+        let spread = (0..200_000u64).map(|k| k.wrapping_mul(0x9E37_79B9_7F4A_7C15) % (max + 1));
+        for t in edges.chain(spread) {
+            for (n, &div) in DIV.iter().enumerate().skip(1) {
+                let q = (u128::from(t) * u128::from(div)) >> 63;
+                assert_eq!(q, u128::from(t / n as u64), "{t} / {n}");
+            }
+        }
     }
 
     #[test]
