@@ -8,7 +8,7 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use twinfuse::fuse::frame::{FusedFrame, FusedInput, NO_SOURCE, Verdict, mask};
+use twinfuse::fuse::frame::{FusedFrame, FusedInput, mask};
 use twinfuse::sink::npy::fused_channels;
 use twinfuse::sink::{
     DirectorySink, FrameSink, NpyWriter, PcdWriter, PngOptions, PngRenderer, SinkFormats,
@@ -21,32 +21,18 @@ const W: usize = 1024;
 /// A street-like frame: ranges 2..60 m, one pixel in 8 empty, one in 16 filled.
 fn frame() -> FusedFrame {
     let n = H * W;
-    let mut f = FusedFrame {
-        seq: 1,
-        height: H,
-        width: W,
-        stamp: Stamp::new(
-            Timestamp::from_ns(1_700_000_000_000_000_000),
-            100,
-            ClockSource::Ptp,
-        ),
-        x: vec![f32::NAN; n],
-        y: vec![f32::NAN; n],
-        z: vec![f32::NAN; n],
-        range_m: vec![f32::NAN; n],
-        signal: vec![f32::NAN; n],
-        reflectivity: vec![f32::NAN; n],
-        near_ir: vec![f32::NAN; n],
-        t_rel_ns: vec![0; n],
-        source: vec![NO_SOURCE; n],
-        mask: vec![mask::EMPTY; n],
-        inputs: vec![FusedInput {
-            sensor: 0,
-            frame_id: Some(1),
-            stamp: None,
-        }],
-        verdict: Verdict::default(),
-    };
+    let stamp = Stamp::new(
+        Timestamp::from_ns(1_700_000_000_000_000_000),
+        100,
+        ClockSource::Ptp,
+    );
+    let mut f = FusedFrame::empty(H, W, stamp);
+    f.seq = 1;
+    f.inputs = vec![FusedInput {
+        sensor: 0,
+        frame_id: Some(1),
+        stamp: None,
+    }];
     for i in (0..n).filter(|i| i % 8 != 0) {
         let (row, col) = (i / W, i % W);
         let r = 2.0 + 58.0 * ((row * 31 + col * 7) % 997) as f32 / 997.0;

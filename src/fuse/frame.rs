@@ -67,3 +67,41 @@ pub struct FusedFrame {
     pub inputs: Vec<FusedInput>,
     pub verdict: Verdict,
 }
+
+impl FusedFrame {
+    /// A `height x width` frame with every pixel empty (NaN channels, no source).
+    pub fn empty(height: usize, width: usize, stamp: Stamp) -> Self {
+        let n = height * width;
+        Self {
+            seq: 0,
+            height,
+            width,
+            stamp,
+            x: vec![f32::NAN; n],
+            y: vec![f32::NAN; n],
+            z: vec![f32::NAN; n],
+            range_m: vec![f32::NAN; n],
+            signal: vec![f32::NAN; n],
+            reflectivity: vec![f32::NAN; n],
+            near_ir: vec![f32::NAN; n],
+            t_rel_ns: vec![0; n],
+            source: vec![NO_SOURCE; n],
+            mask: vec![mask::EMPTY; n],
+            inputs: Vec::new(),
+            verdict: Verdict::default(),
+        }
+    }
+
+    /// The seven f32 channels, in PCD field order (x y z range signal reflectivity near_ir).
+    pub fn float_channels_mut(&mut self) -> [&mut Vec<f32>; 7] {
+        [
+            &mut self.x,
+            &mut self.y,
+            &mut self.z,
+            &mut self.range_m,
+            &mut self.signal,
+            &mut self.reflectivity,
+            &mut self.near_ir,
+        ]
+    }
+}

@@ -6,7 +6,7 @@ use std::f64::consts::TAU;
 
 use nalgebra::{Isometry3, Vector3};
 
-use super::frame::{FusedFrame, FusedInput, NO_SOURCE, Verdict, mask};
+use super::frame::{FusedFrame, FusedInput, NO_SOURCE, mask};
 use super::sync::SyncedSet;
 use crate::scan::{Scan, SensorId};
 use crate::time::{ClockSource, Stamp, Timestamp};
@@ -214,28 +214,11 @@ impl OrganizedMerger {
 
     /// A frame with this merger's shape, all pixels empty, ready for [`Self::merge_into`].
     pub fn new_frame(&self) -> FusedFrame {
-        let n = self.height() * self.width;
-        FusedFrame {
-            seq: 0,
-            height: self.height(),
-            width: self.width,
-            stamp: Stamp::new(Timestamp::default(), 0, ClockSource::FreeRunning),
-            x: vec![f32::NAN; n],
-            y: vec![f32::NAN; n],
-            z: vec![f32::NAN; n],
-            range_m: vec![f32::NAN; n],
-            signal: vec![f32::NAN; n],
-            reflectivity: vec![f32::NAN; n],
-            near_ir: vec![f32::NAN; n],
-            t_rel_ns: vec![0; n],
-            source: vec![NO_SOURCE; n],
-            mask: vec![mask::EMPTY; n],
-            inputs: Vec::with_capacity(self.sensors.len()),
-            verdict: Verdict {
-                missing_sensors: Vec::with_capacity(self.sensors.len()),
-                pair_error_ns: 0,
-            },
-        }
+        let stamp = Stamp::new(Timestamp::default(), 0, ClockSource::FreeRunning);
+        let mut f = FusedFrame::empty(self.height(), self.width, stamp);
+        f.inputs.reserve(self.sensors.len());
+        f.verdict.missing_sensors.reserve(self.sensors.len());
+        f
     }
 
     /// Writes `set` into `out`, reusing its buffers (no allocation once `out` has this
@@ -264,15 +247,7 @@ impl OrganizedMerger {
         out.height = self.height();
         out.width = self.width;
         out.stamp = reference;
-        for v in [
-            &mut out.x,
-            &mut out.y,
-            &mut out.z,
-            &mut out.range_m,
-            &mut out.signal,
-            &mut out.reflectivity,
-            &mut out.near_ir,
-        ] {
+        for v in out.float_channels_mut() {
             v.resize(n, f32::NAN);
         }
         out.t_rel_ns.resize(n, 0);
@@ -393,15 +368,7 @@ struct RowCtx<'a> {
 }
 
 fn empty_row(out: &mut FusedFrame, o: std::ops::Range<usize>) {
-    for v in [
-        &mut out.x,
-        &mut out.y,
-        &mut out.z,
-        &mut out.range_m,
-        &mut out.signal,
-        &mut out.reflectivity,
-        &mut out.near_ir,
-    ] {
+    for v in out.float_channels_mut() {
         v[o.clone()].fill(f32::NAN);
     }
     out.t_rel_ns[o.clone()].fill(0);
