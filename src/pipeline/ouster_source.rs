@@ -164,32 +164,39 @@ impl OusterSource {
     }
 
     fn frame_to_scan(&mut self, frame: LidarFrame) -> Option<Scan> {
-        let valid_ts = || {
-            frame
-                .column_valid
-                .iter()
-                .zip(&frame.column_timestamp)
-                .filter(|(v, _)| **v)
-                .map(|(_, &t)| t)
-        };
+        // One pass over the valid columns' raw times: span and sum for the report.
+        let (mut first, mut last, mut sum, mut valid) = (u64::MAX, 0u64, 0u64, false);
+        for (&t, _) in frame
+            .column_timestamp
+            .iter()
+            .zip(&frame.column_valid)
+            .filter(|(_, v)| **v)
+        {
+            (first, last, sum, valid) = (first.min(t), last.max(t), sum.wrapping_add(t), true);
+        }
         self.last = FrameTelemetry {
-            first_column_ts: valid_ts().min().unwrap_or(0),
-            last_column_ts: valid_ts().max().unwrap_or(0),
-            column_ts_sum: valid_ts().fold(0u64, u64::wrapping_add),
+            first_column_ts: if valid { first } else { 0 },
+            last_column_ts: last,
+            column_ts_sum: sum,
             alert_flags: frame.alert_flags,
             countdown_thermal_shutdown: frame.countdown_thermal_shutdown,
             countdown_shot_limiting: frame.countdown_shot_limiting,
             thermal_shutdown: frame.thermal_shutdown,
             shot_limiting: frame.shot_limiting,
         };
-        let scan = build_scan(
-            self.id,
-            &self.info,
-            &self.lut,
-            &self.clock,
-            &frame,
-            [&mut self.sx, &mut self.sy, &mut self.sz],
-        );
+        let scan = if valid {
+            build_scan(
+                self.id,
+                &self.info,
+                &self.lut,
+                &self.clock,
+                &frame,
+                first,
+                [&mut self.sx, &mut self.sy, &mut self.sz],
+            )
+        } else {
+            None
+        };
         self.assembler.recycle(frame);
         match scan {
             Some(s) => {
@@ -204,25 +211,19 @@ impl OusterSource {
     }
 }
 
-/// Staggered driver frame -> destaggered, stamped Scan. `None` when the frame has no valid
-/// column or its clock cannot be mapped yet.
+/// Staggered driver frame -> destaggered, stamped Scan; `first` is the earliest valid
+/// column's raw time. `None` when its clock cannot be mapped yet.
 fn build_scan(
     id: SensorId,
     info: &SensorInfo,
     lut: &XyzLut,
     clock: &SensorClock,
     frame: &LidarFrame,
+    first: u64,
     scratch: [&mut Vec<f32>; 3],
 ) -> Option<Scan> {
     let (h, w) = (frame.height, frame.width);
     let n = h * w;
-    let first = frame
-        .column_valid
-        .iter()
-        .zip(&frame.column_timestamp)
-        .filter(|(v, _)| **v)
-        .map(|(_, t)| *t)
-        .min()?;
     let stamp: Stamp = clock.map(first)?;
     let shifts = &info.format.pixel_shift_by_row;
 
