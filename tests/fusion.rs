@@ -16,20 +16,7 @@ use twinfuse::time::{ClockSource, Stamp, Timestamp};
 
 const P: i64 = 50_000_000;
 
-/// `$TWINFUSE_SHARED_DATA/<rel>`; `None` (test skipped) when the variable is unset.
-fn shared_data(rel: &str) -> Option<PathBuf> {
-    let Some(root) = std::env::var_os("TWINFUSE_SHARED_DATA") else {
-        eprintln!("TWINFUSE_SHARED_DATA unset: skipping test on {rel}");
-        return None;
-    };
-    let path = PathBuf::from(root).join(rel);
-    assert!(
-        path.is_file(),
-        "missing shared data file {}",
-        path.display()
-    );
-    Some(path)
-}
+use twinfuse_testdata::shared_data;
 
 fn json(path: &PathBuf) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()

@@ -7,21 +7,8 @@ use std::sync::OnceLock;
 
 use twinfuse_sim::{SimConfig, Truth, write_pcap};
 
-/// `$TWINFUSE_SHARED_DATA/<rel>`, or `None` (the caller skips) when the variable is unset.
-/// Panics when the variable is set and the file is missing: CI must not skip silently.
-pub fn shared_data(rel: &str) -> Option<PathBuf> {
-    let Some(root) = std::env::var_os("TWINFUSE_SHARED_DATA") else {
-        eprintln!("TWINFUSE_SHARED_DATA unset: skipping the part of this test that needs {rel}");
-        return None;
-    };
-    let path = PathBuf::from(root).join(rel);
-    assert!(
-        path.exists(),
-        "TWINFUSE_SHARED_DATA is set but {} is missing",
-        path.display()
-    );
-    Some(path)
-}
+#[allow(unused_imports)]
+pub use twinfuse_testdata::shared_data;
 
 /// Seconds of the demo rig in the shared simulated capture: six full frames of the left
 /// unit, partial ones on the right.

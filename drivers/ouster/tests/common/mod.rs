@@ -11,17 +11,7 @@ use pcap_file::pcap::PcapReader;
 
 /// `Some(path)` of a shared Ouster data file, `None` (test skipped) if the env var is unset.
 pub fn shared(file: &str) -> Option<PathBuf> {
-    let Some(root) = std::env::var_os("TWINFUSE_SHARED_DATA") else {
-        eprintln!("TWINFUSE_SHARED_DATA unset: skipping test that needs {file}");
-        return None;
-    };
-    let path = PathBuf::from(root).join("ouster").join(file);
-    assert!(
-        path.is_file(),
-        "shared data file missing: {}",
-        path.display()
-    );
-    Some(path)
+    twinfuse_testdata::shared_data(&format!("ouster/{file}"))
 }
 
 pub fn read_text(path: &PathBuf) -> String {
