@@ -9,6 +9,8 @@ pub mod pace;
 pub mod reassembly;
 pub mod records;
 pub mod select;
+#[cfg(unix)]
+pub mod serial;
 pub mod sink;
 #[cfg(target_os = "linux")]
 pub mod udp;
@@ -28,6 +30,8 @@ pub use records::{CaptureFormat, RecordError};
 pub use select::{
     SelectStats, SelectorError, StreamMatch, StreamRouter, StreamSelector, Unselected,
 };
+#[cfg(unix)]
+pub use serial::{SerialChunk, SerialPortConfig, SerialReader, SerialStats, log_chunks};
 pub use sink::{DatagramSink, QueueSink};
 #[cfg(target_os = "linux")]
 pub use udp::{UdpCounters, UdpError, UdpReceiver, UdpStats, UdpStreamConfig};

@@ -21,29 +21,38 @@ impl<F: FnMut(Datagram)> DatagramSink for F {
     }
 }
 
-/// A bounded queue shared with the processing loop: when it is full the oldest datagram is
-/// dropped and counted, so the loop always sees the newest data.
-#[derive(Clone, Debug)]
-pub struct QueueSink {
-    queue: Arc<ArrayQueue<Datagram>>,
+/// A bounded queue shared with the processing loop: when it is full the oldest item (a
+/// datagram, a serial chunk) is dropped and counted, so the loop always sees the newest data.
+#[derive(Debug)]
+pub struct QueueSink<T = Datagram> {
+    queue: Arc<ArrayQueue<T>>,
     dropped: Arc<AtomicU64>,
 }
 
-impl QueueSink {
-    pub fn new(queue: Arc<ArrayQueue<Datagram>>) -> Self {
+impl<T> Clone for QueueSink<T> {
+    fn clone(&self) -> Self {
+        Self {
+            queue: self.queue.clone(),
+            dropped: self.dropped.clone(),
+        }
+    }
+}
+
+impl<T> QueueSink<T> {
+    pub fn new(queue: Arc<ArrayQueue<T>>) -> Self {
         Self {
             queue,
             dropped: Arc::new(AtomicU64::new(0)),
         }
     }
 
-    /// A sink on a new queue of `capacity` (at least 1) datagrams.
+    /// A sink on a new queue of `capacity` (at least 1) items.
     pub fn with_capacity(capacity: usize) -> Self {
         Self::new(Arc::new(ArrayQueue::new(capacity.max(1))))
     }
 
     /// The queue, for the consumer side.
-    pub fn queue(&self) -> &Arc<ArrayQueue<Datagram>> {
+    pub fn queue(&self) -> &Arc<ArrayQueue<T>> {
         &self.queue
     }
 
@@ -55,13 +64,18 @@ impl QueueSink {
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
     }
+
+    /// Queues `item`, dropping (and counting) the oldest one when the queue is full.
+    pub fn push(&self, item: T) {
+        if self.queue.force_push(item).is_some() {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
 }
 
 impl DatagramSink for QueueSink {
     fn deliver(&mut self, datagram: Datagram) {
-        if self.queue.force_push(datagram).is_some() {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
-        }
+        self.push(datagram);
     }
 }
 
