@@ -11,6 +11,7 @@ use twinfuse::pipeline::inspect::{InspectReport, config_for_metadata, inspect};
 use twinfuse::pipeline::{ReplayOptions, add_sinks, build_processor, load_sensors, replay};
 
 mod demo;
+mod georef;
 mod report;
 mod run;
 
@@ -71,6 +72,16 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Write a simulated capture (pcap + metadata + ground truth) of the demo scene.
     Sim(demo::SimArgs),
+    /// Convert JGD2011 `lat,lon,h` lines on stdin to Japan Plane Rectangular CS
+    /// `X_north,Y_east,h` on stdout (degrees, metres, ellipsoidal height).
+    Georef {
+        /// JPRCS zone, 1..=19 (EPSG:6669-6687; Tokyo is zone 9).
+        #[arg(long)]
+        zone: u8,
+        /// Convert `X_north,Y_east,h` back to `lat,lon,h`.
+        #[arg(long)]
+        inverse: bool,
+    },
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -89,6 +100,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::CheckConfig { config } => cmd_check_config(&config),
         Command::Demo(args) => demo::cmd_demo(&args),
         Command::Sim(args) => demo::cmd_sim(&args),
+        Command::Georef { zone, inverse } => georef::cmd_georef(zone, inverse),
     }
 }
 

@@ -8,6 +8,7 @@
 pub mod config;
 pub mod demo;
 pub mod fuse;
+pub mod geo;
 pub mod ingest;
 pub mod pipeline;
 pub mod scan;
