@@ -10,6 +10,7 @@ pub mod demo;
 pub mod fuse;
 pub mod geo;
 pub mod ingest;
+pub mod map4d;
 pub mod pipeline;
 pub mod scan;
 pub mod sink;

@@ -122,18 +122,36 @@ impl JprcsZone {
 
     /// Ellipsoidal (xi, eta) on the Transverse Mercator of the series, for a latitude and a
     /// longitude difference from the central meridian, both in radians.
+    ///
+    /// Written for speed (the map projects every point of every frame): the conformal
+    /// latitude takes one `powf` instead of two `atanh` and a `sinh`, the double-angle
+    /// functions of xi' and eta' come from algebra instead of `sin`/`cosh` calls, and the six
+    /// series terms are summed by Clenshaw's recurrence on the complex angle 2(xi' + i eta').
     fn forward_xi_eta(&self, lat: f64, dlon: f64) -> (f64, f64) {
+        let e = self.e;
         let s = lat.sin();
-        let t = (s.atanh() - self.e * (self.e * s).atanh()).sinh();
-        let xi1 = t.atan2(dlon.cos());
-        let eta1 = (dlon.sin() / (1.0 + t * t).sqrt()).atanh();
-        let (mut xi, mut eta) = (xi1, eta1);
-        for (j, a) in self.alpha.iter().enumerate() {
-            let k = 2.0 * (j as f64 + 1.0);
-            xi += a * (k * xi1).sin() * (k * eta1).cosh();
-            eta += a * (k * xi1).cos() * (k * eta1).sinh();
+        let (sin_l, cos_l) = dlon.sin_cos();
+        // q = exp(atanh(s) - e atanh(e s)); t = sinh(ln q) is tan of the conformal latitude.
+        let q = ((1.0 + s) / (1.0 - s)).sqrt() * ((1.0 - e * s) / (1.0 + e * s)).powf(e / 2.0);
+        let t = 0.5 * (q - 1.0 / q);
+        let xi1 = t.atan2(cos_l);
+        let u = sin_l / (1.0 + t * t).sqrt();
+        // r = exp(2 eta'), since eta' = atanh(u).
+        let r = (1.0 + u) / (1.0 - u);
+        let eta1 = 0.5 * r.ln();
+        let rho2 = t * t + cos_l * cos_l;
+        let (s2, c2) = (2.0 * t * cos_l / rho2, (cos_l * cos_l - t * t) / rho2);
+        let (sh2, ch2) = (0.5 * (r - 1.0 / r), 0.5 * (r + 1.0 / r));
+        // Clenshaw: sum_j alpha_j sin(j theta) = b1 sin(theta), theta = 2 zeta' (complex).
+        let (ar, ai) = (2.0 * c2 * ch2, -2.0 * s2 * sh2);
+        let (mut b1r, mut b1i, mut b2r, mut b2i) = (0.0, 0.0, 0.0, 0.0);
+        for a in self.alpha.iter().rev() {
+            let b0r = ar * b1r - ai * b1i - b2r + a;
+            let b0i = ar * b1i + ai * b1r - b2i;
+            (b2r, b2i, b1r, b1i) = (b1r, b1i, b0r, b0i);
         }
-        (xi, eta)
+        let (sr, si) = (s2 * ch2, c2 * sh2);
+        (xi1 + sr * b1r - si * b1i, eta1 + sr * b1i + si * b1r)
     }
 
     /// Geodetic JGD2011 to grid (northing X, easting Y); height passes through.
