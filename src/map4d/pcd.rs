@@ -46,7 +46,7 @@ mod tests {
     #[test]
     fn header_and_body_sizes_agree() {
         let p = MapPoint {
-            position: Vector3::new(-12_345.678, 98_765.4321, 40.5),
+            position: Vector3::new(-12_345.678, 98_765.432_1, 40.5),
             voxel: VoxelKey([0; 3]),
             layer: Layer::Dynamic,
             hits: 7,
@@ -59,7 +59,7 @@ mod tests {
         assert!(text.contains("POINTS 2\n"));
         assert_eq!(bytes.len() - body_at, 2 * POINT_SIZE);
         let y = f64::from_le_bytes(bytes[body_at + 8..body_at + 16].try_into().unwrap());
-        assert_eq!(y, 98_765.4321, "F8 keeps the projected coordinate exactly");
+        assert_eq!(y, 98_765.432_1, "F8 keeps the projected coordinate exactly");
         assert_eq!(bytes[body_at + 24], 1);
     }
 }
