@@ -5,7 +5,9 @@
 //! preamble byte, so a real message behind a false 0xFA is still found.
 
 use crate::error::FramingError;
-use crate::frame::{Frame, Header, MAX_FRAME, MAX_PAYLOAD, PREAMBLE, checksum_residue, read_header};
+use crate::frame::{
+    Frame, Header, MAX_FRAME, MAX_PAYLOAD, PREAMBLE, checksum_residue, plausible_bus_id, read_header,
+};
 
 /// Counts of everything the deframer saw, each error kind with the offset of its last case.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -234,6 +236,21 @@ impl Messages<'_, '_> {
             d.drop_pending(p);
             return Step::Again;
         }
+        match d.pending.get(1) {
+            None => {
+                if self.top_up(2) {
+                    return Step::Again;
+                }
+                let offset = self.d.pending_offset;
+                return self.wait_or_truncate(offset);
+            }
+            Some(&bid) if !plausible_bus_id(bid) => {
+                d.extend_skip(d.pending_offset, 1);
+                d.drop_pending(1);
+                return Step::Again;
+            }
+            Some(_) => {}
+        }
         if let Some(e) = d.close_skip() {
             return Step::Error(e);
         }
@@ -306,6 +323,13 @@ impl Messages<'_, '_> {
             }
             return Step::NeedMore;
         }
+        if let Some(&bid) = self.input.get(self.pos + 1)
+            && !plausible_bus_id(bid)
+        {
+            self.d.extend_skip(self.base + self.pos as u64, 1);
+            self.pos += 1;
+            return Step::Again;
+        }
         if let Some(e) = self.d.close_skip() {
             return Step::Error(e);
         }
@@ -333,10 +357,13 @@ impl Messages<'_, '_> {
                 self.pos = self.input.len();
                 Step::NeedMore
             }
-            Some(candidate) if checksum_residue(candidate) == 0 => Step::FromInput {
-                start,
-                len: candidate.len(),
-            },
+            Some(candidate) if checksum_residue(candidate) == 0 => {
+                self.pos = start + candidate.len();
+                Step::FromInput {
+                    start,
+                    len: candidate.len(),
+                }
+            }
             Some(candidate) => {
                 let e = FramingError::Checksum {
                     offset,

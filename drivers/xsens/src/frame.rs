@@ -27,6 +27,13 @@ mod field {
     pub const EXT_LEN: core::ops::Range<usize> = 4..6;
 }
 
+/// Whether the byte after a preamble can be a bus id: 0xFF (master, all MT-generated
+/// messages) or 0x01 (first device, echoed in replies when addressed so). Anything else
+/// marks a 0xFA inside data, so the deframer skips it without a checksum error.
+pub(crate) fn plausible_bus_id(bid: u8) -> bool {
+    bid == BUS_ID_MASTER || bid == 0x01
+}
+
 /// What the first bytes of a candidate message say about its size.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Header {
