@@ -58,7 +58,7 @@ impl OutputConfiguration {
 
     /// Parses `N x {XDI u16 BE, rate u16 BE}` (a bare payload, e.g. `einrideN.outputconfig.bin`).
     pub fn parse(payload: &[u8]) -> Result<Self, MessageError> {
-        if payload.len() % 4 != 0 {
+        if !payload.len().is_multiple_of(4) {
             return Err(MessageError::Size {
                 mid: MessageId::OutputConfiguration,
                 expected: payload.len() / 4 * 4,
@@ -246,7 +246,13 @@ impl Reply {
             expected,
             actual: p.len(),
         };
-        let empty = |r: Reply| if p.is_empty() { Ok(Some(r)) } else { Err(size(0)) };
+        let empty = |r: Reply| {
+            if p.is_empty() {
+                Ok(Some(r))
+            } else {
+                Err(size(0))
+            }
+        };
         match mid {
             MessageId::GoToConfigAck => empty(Reply::GoToConfigAck),
             MessageId::GoToMeasurementAck => empty(Reply::GoToMeasurementAck),

@@ -6,7 +6,8 @@
 
 use crate::error::FramingError;
 use crate::frame::{
-    Frame, Header, MAX_FRAME, MAX_PAYLOAD, PREAMBLE, checksum_residue, plausible_bus_id, read_header,
+    Frame, Header, MAX_FRAME, MAX_PAYLOAD, PREAMBLE, checksum_residue, plausible_bus_id,
+    read_header,
 };
 
 /// Counts of everything the deframer saw, each error kind with the offset of its last case.

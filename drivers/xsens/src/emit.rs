@@ -15,7 +15,9 @@ const TWO_POW_32: f64 = (1u64 << 32) as f64;
 pub fn write_real(out: &mut Vec<u8>, v: f64, prec: Precision) {
     match prec {
         Precision::Float32 => out.extend_from_slice(&(v as f32).to_be_bytes()),
-        Precision::Fp1220 => out.extend_from_slice(&((v * TWO_POW_20).round() as i32).to_be_bytes()),
+        Precision::Fp1220 => {
+            out.extend_from_slice(&((v * TWO_POW_20).round() as i32).to_be_bytes())
+        }
         Precision::Fp1632 => {
             const MAX: i64 = (1 << 47) - 1;
             let raw = ((v * TWO_POW_32).round() as i64).clamp(-MAX - 1, MAX);
@@ -44,10 +46,7 @@ pub fn write_packet(
         }
         Err(_) => {
             out.truncate(start);
-            Err(EmitError::PacketTooLong {
-                xdi: id.raw(),
-                len,
-            })
+            Err(EmitError::PacketTooLong { xdi: id.raw(), len })
         }
     }
 }
@@ -120,10 +119,12 @@ pub fn write_field(out: &mut Vec<u8>, sample: &Sample, id: DataId) -> Result<(),
             write_packet(out, id, |o| o.extend_from_slice(&v.0.to_be_bytes()))
         }),
         DataType::StatusByte => opt(sample.status_byte, |v| write_packet(out, id, |o| o.push(v))),
-        DataType::UtcTime => opt(sample.utc_time, |v| write_packet(out, id, |o| write_utc(o, &v))),
-        DataType::GnssPvtData => {
-            opt(sample.gnss_pvt, |v| write_packet(out, id, |o| write_pvt(o, &v)))
-        }
+        DataType::UtcTime => opt(sample.utc_time, |v| {
+            write_packet(out, id, |o| write_utc(o, &v))
+        }),
+        DataType::GnssPvtData => opt(sample.gnss_pvt, |v| {
+            write_packet(out, id, |o| write_pvt(o, &v))
+        }),
         DataType::GnssSatInfo => match &sample.gnss_sat_info {
             Some(s) => write_packet(out, id, |o| write_sat_info(o, s)),
             None => Ok(()),
@@ -156,7 +157,15 @@ fn reals_as<const N: usize>(
     r: Option<Reals<N>>,
     id: DataId,
 ) -> Result<(), EmitError> {
-    opt(r, |r| write_reals(out, &Reals { values: r.values, id }))
+    opt(r, |r| {
+        write_reals(
+            out,
+            &Reals {
+                values: r.values,
+                id,
+            },
+        )
+    })
 }
 
 /// Appends the MTData2 payload of `sample`: one packet per XDI of `sample.order()`.
@@ -198,7 +207,14 @@ mod tests {
             Precision::Fp1632,
             Precision::Float64,
         ] {
-            for v in [0.0, 1.0, -1.0, 57.679442145396024, -99.76415252685547, -2047.5] {
+            for v in [
+                0.0,
+                1.0,
+                -1.0,
+                57.679442145396024,
+                -99.76415252685547,
+                -2047.5,
+            ] {
                 let mut b = Vec::new();
                 write_real(&mut b, v, prec);
                 assert_eq!(b.len(), prec.size());

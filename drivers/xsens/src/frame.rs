@@ -79,9 +79,7 @@ pub(crate) fn read_header(buf: &[u8]) -> Header {
 
 /// Sum of every byte after the preamble; 0 for an intact message.
 pub(crate) fn checksum_residue(msg: &[u8]) -> u8 {
-    msg.iter()
-        .skip(1)
-        .fold(0u8, |acc, &b| acc.wrapping_add(b))
+    msg.iter().skip(1).fold(0u8, |acc, &b| acc.wrapping_add(b))
 }
 
 /// A complete Xbus message whose length and checksum were checked.
@@ -287,7 +285,10 @@ mod tests {
             (MessageId::GoToMeasurement, [0xFA, 0xFF, 0x10, 0x00, 0xF1]),
             (MessageId::GoToConfig, [0xFA, 0xFF, 0x30, 0x00, 0xD1]),
             (MessageId::WakeUpAck, [0xFA, 0xFF, 0x3F, 0x00, 0xC2]),
-            (MessageId::OutputConfiguration, [0xFA, 0xFF, 0xC0, 0x00, 0x41]),
+            (
+                MessageId::OutputConfiguration,
+                [0xFA, 0xFF, 0xC0, 0x00, 0x41],
+            ),
             (MessageId::Reset, [0xFA, 0xFF, 0x40, 0x00, 0xC1]),
         ] {
             let n = FrameRepr::new(mid, &[]).emit(&mut out).unwrap();

@@ -94,7 +94,9 @@ impl Inventory {
     pub fn note_sample(&mut self, s: &Sample) {
         self.unknown_packets += u64::from(s.unknown_packets);
         if let Some(t) = s.sample_time_fine {
-            let span = self.sample_time_fine.get_or_insert(Span { first: t, last: t });
+            let span = self
+                .sample_time_fine
+                .get_or_insert(Span { first: t, last: t });
             span.last = t;
         }
         if let Some(t) = s.utc_time {

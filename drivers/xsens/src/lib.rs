@@ -55,8 +55,8 @@ pub use inventory::{Inventory, MidCount, Span};
 pub use mid::MessageId;
 pub use mtdata2::{Packet, Packets, decode_mtdata2};
 pub use sample::{
-    FilterMode, FixType, GnssPvtData, GnssSatInfo, Reals, RtkStatus, Sample, Satellite,
-    StatusWord, UtcTime,
+    FilterMode, FixType, GnssPvtData, GnssSatInfo, Reals, RtkStatus, Sample, Satellite, StatusWord,
+    UtcTime,
 };
 pub use startup::{Startup, StartupError, StartupPolicy, StartupReport, Step};
 pub use xdi::{CoordinateFrame, DataId, DataType, Precision};

@@ -95,12 +95,14 @@ pub fn decode_packet(p: Packet<'_>, sample: &mut Sample) -> Result<(), DataError
             return Ok(());
         }
         DataType::PacketCounter => put(&mut sample.packet_counter, be_u16(d).ok_or(size_error(2))?),
-        DataType::SampleTimeFine => {
-            put(&mut sample.sample_time_fine, be_u32(d).ok_or(size_error(4))?)
-        }
-        DataType::SampleTimeCoarse => {
-            put(&mut sample.sample_time_coarse, be_u32(d).ok_or(size_error(4))?)
-        }
+        DataType::SampleTimeFine => put(
+            &mut sample.sample_time_fine,
+            be_u32(d).ok_or(size_error(4))?,
+        ),
+        DataType::SampleTimeCoarse => put(
+            &mut sample.sample_time_coarse,
+            be_u32(d).ok_or(size_error(4))?,
+        ),
         DataType::BaroPressure => put(&mut sample.baro_pressure, be_u32(d).ok_or(size_error(4))?),
         DataType::StatusWord => put(
             &mut sample.status_word,
@@ -117,7 +119,9 @@ pub fn decode_packet(p: Packet<'_>, sample: &mut Sample) -> Result<(), DataError
         ),
         DataType::GnssSatInfo => {
             let was = sample.gnss_sat_info.is_some();
-            let info = sample.gnss_sat_info.get_or_insert_with(GnssSatInfo::default);
+            let info = sample
+                .gnss_sat_info
+                .get_or_insert_with(GnssSatInfo::default);
             if let Err(expected) = gnss_sat_info(d, info) {
                 sample.gnss_sat_info = None;
                 return Err(size_error(expected));
@@ -236,7 +240,9 @@ const TWO_POW_32: f64 = (1u64 << 32) as f64;
 pub(crate) fn real(b: &[u8], prec: Precision) -> f64 {
     match (prec, b) {
         (Precision::Float32, &[a, b, c, d]) => f64::from(f32::from_be_bytes([a, b, c, d])),
-        (Precision::Fp1220, &[a, b, c, d]) => f64::from(i32::from_be_bytes([a, b, c, d])) / TWO_POW_20,
+        (Precision::Fp1220, &[a, b, c, d]) => {
+            f64::from(i32::from_be_bytes([a, b, c, d])) / TWO_POW_20
+        }
         // 48-bit two's complement: 32-bit fraction first, then the signed 16-bit integer part.
         (Precision::Fp1632, &[f0, f1, f2, f3, i0, i1]) => {
             let frac = u32::from_be_bytes([f0, f1, f2, f3]);
@@ -251,7 +257,21 @@ pub(crate) fn real(b: &[u8], prec: Precision) -> f64 {
 }
 
 fn utc_time(d: &[u8]) -> Option<crate::sample::UtcTime> {
-    let &[n0, n1, n2, n3, y0, y1, month, day, hour, minute, second, flags] = d else {
+    let &[
+        n0,
+        n1,
+        n2,
+        n3,
+        y0,
+        y1,
+        month,
+        day,
+        hour,
+        minute,
+        second,
+        flags,
+    ] = d
+    else {
         return None;
     };
     Some(crate::sample::UtcTime {

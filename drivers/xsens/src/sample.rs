@@ -245,8 +245,7 @@ impl GnssPvtData {
 
     /// gnssFixOK (flags bit 0) with a 3D or GNSS+DR fix: the position may be used.
     pub fn is_usable(&self) -> bool {
-        self.flags & 1 != 0
-            && matches!(self.fix(), FixType::Fix3D | FixType::GnssDeadReckoning)
+        self.flags & 1 != 0 && matches!(self.fix(), FixType::Fix3D | FixType::GnssDeadReckoning)
     }
 }
 

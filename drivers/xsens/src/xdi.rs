@@ -258,7 +258,11 @@ mod tests {
         assert_eq!(id.precision(), Precision::Fp1632);
         assert_eq!(id.frame(), CoordinateFrame::Enu);
         assert_eq!(
-            DataId::new(DataType::EulerAngles, Precision::Float64, CoordinateFrame::Ned),
+            DataId::new(
+                DataType::EulerAngles,
+                Precision::Float64,
+                CoordinateFrame::Ned
+            ),
             DataId(0x2037)
         );
         assert_eq!(DataId(0xD019).frame(), CoordinateFrame::Nwu);

@@ -58,7 +58,11 @@ fn counts_equal_the_summary() {
             .unwrap()
             .iter()
             .map(|(k, v)| {
-                let hex = k.split_whitespace().next().unwrap().trim_start_matches("0x");
+                let hex = k
+                    .split_whitespace()
+                    .next()
+                    .unwrap()
+                    .trim_start_matches("0x");
                 (u8::from_str_radix(hex, 16).unwrap(), v.as_u64().unwrap())
             })
             .collect();
@@ -71,7 +75,11 @@ fn counts_equal_the_summary() {
         let ids = entry["data_ids"].as_object().unwrap();
         assert_eq!(inv.data_ids().len(), ids.len(), "{capture}: distinct XDIs");
         for (k, v) in ids {
-            let hex = k.split_whitespace().next().unwrap().trim_start_matches("0x");
+            let hex = k
+                .split_whitespace()
+                .next()
+                .unwrap()
+                .trim_start_matches("0x");
             let id = DataId(u16::from_str_radix(hex, 16).unwrap());
             assert_eq!(inv.data_id_count(id), v.as_u64().unwrap(), "{capture}: {k}");
         }
@@ -97,5 +105,8 @@ fn counts_equal_the_summary() {
 fn csv_cells_parse_like_the_decoder_writes_them() {
     // The CSV writes reals in Python repr; a Float32 value must survive the trip as f64.
     let v = f64::from(-7.255_745_f32);
-    assert_eq!(parse_cell(&format!("{v:?}"), &Cell::Real(0.0)), Cell::Real(v));
+    assert_eq!(
+        parse_cell(&format!("{v:?}"), &Cell::Real(0.0)),
+        Cell::Real(v)
+    );
 }

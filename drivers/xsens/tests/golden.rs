@@ -95,7 +95,11 @@ fn ours(s: &Sample, ty: DataType) -> (String, Option<String>, Vec<String>) {
     ) -> (String, Option<String>, Vec<String>) {
         let x = x.as_ref().unwrap();
         let label = if with_frame {
-            format!("{},{}", frame_label(x.frame()), precision_label(x.precision()))
+            format!(
+                "{},{}",
+                frame_label(x.frame()),
+                precision_label(x.precision())
+            )
         } else {
             precision_label(x.precision()).to_string()
         };
@@ -108,10 +112,13 @@ fn ours(s: &Sample, ty: DataType) -> (String, Option<String>, Vec<String>) {
     let plain = |name: &str, v: String| (name.to_string(), None, vec![v]);
     match ty {
         DataType::PacketCounter => plain("PacketCounter", s.packet_counter.unwrap().to_string()),
-        DataType::SampleTimeFine => plain("SampleTimeFine", s.sample_time_fine.unwrap().to_string()),
-        DataType::SampleTimeCoarse => {
-            plain("SampleTimeCoarse", s.sample_time_coarse.unwrap().to_string())
+        DataType::SampleTimeFine => {
+            plain("SampleTimeFine", s.sample_time_fine.unwrap().to_string())
         }
+        DataType::SampleTimeCoarse => plain(
+            "SampleTimeCoarse",
+            s.sample_time_coarse.unwrap().to_string(),
+        ),
         DataType::UtcTime => plain("UTCTime", rfc3339(&s.utc_time.unwrap())),
         DataType::StatusWord => plain("StatusWord", format!("{:032b}", s.status_word.unwrap().0)),
         DataType::StatusByte => plain("StatusByte", format!("{:08b}", s.status_byte.unwrap())),
@@ -155,7 +162,11 @@ fn ours(s: &Sample, ty: DataType) -> (String, Option<String>, Vec<String>) {
                 p.ndop.into(),
                 p.edop.into(),
             ];
-            ("GNSSPVTData".into(), None, v.iter().map(i64::to_string).collect())
+            (
+                "GNSSPVTData".into(),
+                None,
+                v.iter().map(i64::to_string).collect(),
+            )
         }
         DataType::GnssSatInfo => {
             let g = s.gnss_sat_info.as_ref().unwrap();

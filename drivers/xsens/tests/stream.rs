@@ -184,7 +184,7 @@ fn unknown_data_ids_are_counted_and_skipped() {
     let msg = mtdata2_frame(&[
         (0x1020, &[0x12, 0x34]),
         (0x4040, &[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]), // AccelerationHR: not decoded
-        (0xA010, &[0; 20]),                                // RawAccGyrMagTemp: not decoded
+        (0xA010, &[0; 20]),                                 // RawAccGyrMagTemp: not decoded
         (0x1060, &[0, 0, 0x27, 0x10]),
     ]);
     let (out, dec) = run(&msg, 3);
@@ -224,10 +224,7 @@ fn broken_packets_keep_what_came_before() {
     // A header cut short, and a known type with the wrong size.
     payload = vec![0x10, 0x20, 2, 0x00, 0x07, 0x20];
     let (out, _) = run(&frame(&payload), 4096);
-    assert_eq!(
-        out.partial[0].1,
-        DataError::Header { offset: 5, left: 1 }
-    );
+    assert_eq!(out.partial[0].1, DataError::Header { offset: 5, left: 1 });
     let (out, _) = run(&mtdata2_frame(&[(0x2030, &[0; 10])]), 4096);
     assert_eq!(
         out.partial[0].1,
@@ -238,7 +235,10 @@ fn broken_packets_keep_what_came_before() {
             expected: 12
         }
     );
-    let (out, _) = run(&mtdata2_frame(&[(0x7020, &[0, 0, 0, 0, 2, 0, 0, 0, 1, 2, 3, 4])]), 4096);
+    let (out, _) = run(
+        &mtdata2_frame(&[(0x7020, &[0, 0, 0, 0, 2, 0, 0, 0, 1, 2, 3, 4])]),
+        4096,
+    );
     assert_eq!(
         out.partial[0].1,
         DataError::Size {
@@ -292,7 +292,11 @@ fn every_precision_and_frame_round_trips() {
         Precision::Fp1632,
         Precision::Float64,
     ];
-    let frames = [CoordinateFrame::Enu, CoordinateFrame::Ned, CoordinateFrame::Nwu];
+    let frames = [
+        CoordinateFrame::Enu,
+        CoordinateFrame::Ned,
+        CoordinateFrame::Nwu,
+    ];
     let (mut scratch, mut wire) = (Vec::new(), Vec::new());
     for &prec in &precisions {
         for &cf in &frames {
@@ -393,7 +397,10 @@ fn the_mti_g_700_capture_has_one_gap() {
     let mut gaps = Vec::new();
     for w in out.data.windows(2) {
         let (a, b) = (&w[0].1, &w[1].1);
-        let dc = b.packet_counter.unwrap().wrapping_sub(a.packet_counter.unwrap());
+        let dc = b
+            .packet_counter
+            .unwrap()
+            .wrapping_sub(a.packet_counter.unwrap());
         let dt = b
             .sample_time_fine
             .unwrap()

@@ -92,10 +92,16 @@ pub fn columns(s: &Sample) -> Vec<(String, Cell)> {
     let int = |c: &mut Vec<(String, Cell)>, k: &str, v: i64| c.push((k.to_string(), Cell::Int(v)));
     for id in s.order() {
         match id.data_type() {
-            DataType::PacketCounter => int(&mut c, "PacketCounter.counter", s.packet_counter.unwrap().into()),
-            DataType::SampleTimeFine => {
-                int(&mut c, "SampleTimeFine.ticks", s.sample_time_fine.unwrap().into())
-            }
+            DataType::PacketCounter => int(
+                &mut c,
+                "PacketCounter.counter",
+                s.packet_counter.unwrap().into(),
+            ),
+            DataType::SampleTimeFine => int(
+                &mut c,
+                "SampleTimeFine.ticks",
+                s.sample_time_fine.unwrap().into(),
+            ),
             DataType::SampleTimeCoarse => int(
                 &mut c,
                 "SampleTimeCoarse.seconds",
@@ -116,9 +122,13 @@ pub fn columns(s: &Sample) -> Vec<(String, Cell)> {
                     int(&mut c, &format!("UtcTime.{k}"), v);
                 }
             }
-            DataType::StatusWord => int(&mut c, "StatusWord.status", s.status_word.unwrap().0.into()),
+            DataType::StatusWord => {
+                int(&mut c, "StatusWord.status", s.status_word.unwrap().0.into())
+            }
             DataType::StatusByte => int(&mut c, "StatusByte.status", s.status_byte.unwrap().into()),
-            DataType::BaroPressure => int(&mut c, "BaroPressure.pa", s.baro_pressure.unwrap().into()),
+            DataType::BaroPressure => {
+                int(&mut c, "BaroPressure.pa", s.baro_pressure.unwrap().into())
+            }
             DataType::GnssPvtData => {
                 let p = s.gnss_pvt.unwrap();
                 for (k, v) in [
@@ -175,7 +185,12 @@ pub fn columns(s: &Sample) -> Vec<(String, Cell)> {
                     ));
                 }
             }
-            DataType::Quaternion => reals(&mut c, "Quaternion", ["q0", "q1", "q2", "q3"], &s.quaternion),
+            DataType::Quaternion => reals(
+                &mut c,
+                "Quaternion",
+                ["q0", "q1", "q2", "q3"],
+                &s.quaternion,
+            ),
             DataType::DeltaQ => reals(&mut c, "DeltaQ", ["q0", "q1", "q2", "q3"], &s.delta_q),
             DataType::RotationMatrix => reals(
                 &mut c,
@@ -183,19 +198,29 @@ pub fn columns(s: &Sample) -> Vec<(String, Cell)> {
                 ["a", "b", "c", "d", "e", "f", "g", "h", "i"],
                 &s.rotation_matrix,
             ),
-            DataType::EulerAngles => {
-                reals(&mut c, "EulerAngles", ["roll", "pitch", "yaw"], &s.euler_angles)
-            }
+            DataType::EulerAngles => reals(
+                &mut c,
+                "EulerAngles",
+                ["roll", "pitch", "yaw"],
+                &s.euler_angles,
+            ),
             DataType::DeltaV => reals(&mut c, "DeltaV", ["x", "y", "z"], &s.delta_v),
-            DataType::Acceleration => reals(&mut c, "Acceleration", ["x", "y", "z"], &s.acceleration),
-            DataType::FreeAcceleration => {
-                reals(&mut c, "FreeAcceleration", ["x", "y", "z"], &s.free_acceleration)
+            DataType::Acceleration => {
+                reals(&mut c, "Acceleration", ["x", "y", "z"], &s.acceleration)
             }
+            DataType::FreeAcceleration => reals(
+                &mut c,
+                "FreeAcceleration",
+                ["x", "y", "z"],
+                &s.free_acceleration,
+            ),
             DataType::RateOfTurn => reals(&mut c, "RateOfTurn", ["x", "y", "z"], &s.rate_of_turn),
             DataType::MagneticField => {
                 reals(&mut c, "MagneticField", ["x", "y", "z"], &s.magnetic_field)
             }
-            DataType::PositionEcef => reals(&mut c, "PositionEcef", ["x", "y", "z"], &s.position_ecef),
+            DataType::PositionEcef => {
+                reals(&mut c, "PositionEcef", ["x", "y", "z"], &s.position_ecef)
+            }
             DataType::VelocityXyz => reals(&mut c, "VelocityXYZ", ["x", "y", "z"], &s.velocity),
             DataType::Temperature => reals(&mut c, "Temperature", ["temp"], &s.temperature),
             DataType::AltitudeEllipsoid => {
@@ -211,8 +236,14 @@ pub fn columns(s: &Sample) -> Vec<(String, Cell)> {
 /// Parses a CSV cell the way `columns` would have produced it.
 pub fn parse_cell(text: &str, like: &Cell) -> Cell {
     match like {
-        Cell::Int(_) => Cell::Int(text.parse().unwrap_or_else(|_| panic!("not an int: {text}"))),
-        Cell::Real(_) => Cell::Real(text.parse().unwrap_or_else(|_| panic!("not a real: {text}"))),
+        Cell::Int(_) => Cell::Int(
+            text.parse()
+                .unwrap_or_else(|_| panic!("not an int: {text}")),
+        ),
+        Cell::Real(_) => Cell::Real(
+            text.parse()
+                .unwrap_or_else(|_| panic!("not a real: {text}")),
+        ),
         Cell::Text(_) => Cell::Text(text.to_string()),
     }
 }
