@@ -1,0 +1,9 @@
+pub mod control;
+pub mod crc;
+pub mod data;
+pub mod decoder;
+pub mod device;
+pub mod error;
+pub mod status;
+pub mod timing;
+pub mod utc;
