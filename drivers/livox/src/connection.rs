@@ -68,7 +68,9 @@ pub enum State {
     Listening,
     /// Handshake sent, ACK awaited.
     Handshaking,
-    Connected { sampling: bool },
+    Connected {
+        sampling: bool,
+    },
     /// Waiting before the next handshake attempt.
     BackingOff,
     /// `close` was called.
@@ -94,11 +96,19 @@ pub enum Event {
     Heartbeat(HeartbeatAck),
     AbnormalStatus(StatusCode),
     /// Answer to a command given to [`Connection::send`].
-    Reply { seq: u16, reply: Reply },
+    Reply {
+        seq: u16,
+        reply: Reply,
+    },
     /// A command answered with a failure code.
-    CommandFailed { id: CommandId, ret: RetCode },
+    CommandFailed {
+        id: CommandId,
+        ret: RetCode,
+    },
     /// A command unanswered after every attempt.
-    CommandTimedOut { id: CommandId },
+    CommandTimedOut {
+        id: CommandId,
+    },
     Disconnected(DisconnectReason),
 }
 
@@ -254,7 +264,9 @@ impl Connection {
     pub fn handle_message(&mut self, now: Duration, seq: u16, msg: Message) {
         match msg {
             Message::Push(Push::Broadcast(info)) => self.on_broadcast(now, info),
-            Message::Push(Push::AbnormalStatus(s)) => self.events.push_back(Event::AbnormalStatus(s)),
+            Message::Push(Push::AbnormalStatus(s)) => {
+                self.events.push_back(Event::AbnormalStatus(s))
+            }
             Message::Reply(reply) => self.on_reply(now, seq, reply),
             Message::Request(_) | Message::Unknown { .. } => self.stats.unknown_messages += 1,
         }
@@ -281,7 +293,9 @@ impl Connection {
                     self.pending.insert(i, p);
                     i += 1;
                 }
-                _ => self.events.push_back(Event::CommandTimedOut { id: p.request.id() }),
+                _ => self
+                    .events
+                    .push_back(Event::CommandTimedOut { id: p.request.id() }),
             }
         }
         match self.state {
@@ -322,7 +336,11 @@ impl Connection {
 
     fn next_seq(&mut self) -> u16 {
         // Livox SDK numbering: starts at 2, wraps 0xFFFF -> 1, never 0.
-        self.seq = if self.seq == u16::MAX { 1 } else { self.seq + 1 };
+        self.seq = if self.seq == u16::MAX {
+            1
+        } else {
+            self.seq + 1
+        };
         self.seq
     }
 

@@ -51,10 +51,7 @@ pub fn serial_str(sn: &[u8; 16]) -> &str {
 }
 
 /// Checks the public header and returns (version, frame_duration_ms, device_count).
-pub(crate) fn parse_file_start(
-    buf: &[u8],
-    expected: [u8; 4],
-) -> Result<(u32, u8), LvxError> {
+pub(crate) fn parse_file_start(buf: &[u8], expected: [u8; 4]) -> Result<(u32, u8), LvxError> {
     let b = need(buf, 0, PUBLIC_HEADER_LEN + PRIVATE_HEADER_LEN, 0)?;
     if &b[..16] != SIGNATURE || u32_at(b, 20) != MAGIC {
         return Err(LvxError::Signature);

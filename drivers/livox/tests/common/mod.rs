@@ -34,7 +34,10 @@ pub fn udp_datagrams(path: &PathBuf) -> Vec<Datagram> {
     while let Some(pkt) = reader.next_packet() {
         let pkt = pkt.unwrap();
         let d = &pkt.data;
-        assert!(d.len() >= 42 && d[12..14] == [0x08, 0x00], "not Ethernet/IPv4");
+        assert!(
+            d.len() >= 42 && d[12..14] == [0x08, 0x00],
+            "not Ethernet/IPv4"
+        );
         let ip = &d[14..];
         assert_eq!(ip[9], 17, "not UDP");
         assert_eq!(u16::from_be_bytes([ip[6], ip[7]]) & 0x3FFF, 0, "fragment");
@@ -98,7 +101,12 @@ fn check_point(exp: &Value, p: &PointBuffer, i: usize, raw: &RawReturn, ctx: &st
         p.time_ns[i],
     ];
     for (k, got) in ints.iter().enumerate() {
-        assert_eq!(*got, e[3 + k].as_u64().unwrap(), "{ctx}: point {i} field {}", 3 + k);
+        assert_eq!(
+            *got,
+            e[3 + k].as_u64().unwrap(),
+            "{ctx}: point {i} field {}",
+            3 + k
+        );
     }
     if let RawReturn::Spherical {
         depth_mm,
@@ -131,14 +139,26 @@ pub fn check_data(exp: &Value, bytes: &[u8], decoded: &Decoded, points: &PointBu
     assert_eq!(u64::from(header.version), u64_of(exp, "version"), "{ctx}");
     assert_eq!(u64::from(header.slot), u64_of(exp, "slot"), "{ctx}");
     assert_eq!(u64::from(header.lidar_id), u64_of(exp, "lidar_id"), "{ctx}");
-    assert_eq!(u64::from(header.status.0), u64_of(exp, "status_code"), "{ctx}");
+    assert_eq!(
+        u64::from(header.status.0),
+        u64_of(exp, "status_code"),
+        "{ctx}"
+    );
     assert_eq!(
         u64::from(u8::from(header.timestamp_type)),
         u64_of(exp, "timestamp_type"),
         "{ctx}"
     );
-    assert_eq!(u64::from(u8::from(header.data_type)), u64_of(exp, "data_type"), "{ctx}");
-    assert_eq!(hex(&header.timestamp_raw), exp["timestamp_raw_hex"].as_str().unwrap(), "{ctx}");
+    assert_eq!(
+        u64::from(u8::from(header.data_type)),
+        u64_of(exp, "data_type"),
+        "{ctx}"
+    );
+    assert_eq!(
+        hex(&header.timestamp_raw),
+        exp["timestamp_raw_hex"].as_str().unwrap(),
+        "{ctx}"
+    );
     assert_eq!(time.ns, u64_of(exp, "timestamp_ns"), "{ctx}");
     if let Some(utc) = exp.get("utc") {
         let u = UtcHour::from_bytes(header.timestamp_raw);
@@ -187,7 +207,11 @@ pub fn check_data(exp: &Value, bytes: &[u8], decoded: &Decoded, points: &PointBu
             for k in 0..3 {
                 let want = want_sums[k].as_f64().unwrap();
                 if spherical {
-                    assert!((sums[k] - want).abs() < 0.5, "{ctx}: sum {k} {} vs {want}", sums[k]);
+                    assert!(
+                        (sums[k] - want).abs() < 0.5,
+                        "{ctx}: sum {k} {} vs {want}",
+                        sums[k]
+                    );
                 } else {
                     assert_eq!(sums[k], want, "{ctx}: sum {k}");
                 }
