@@ -1,1 +1,90 @@
-fn main() {}
+//! Livox point-packet decode: the 556 type-2 packets (53 376 points) of the real Tele-15
+//! capture, already in RAM, decoded by `PointDecoder` into one reused `PointBuffer` (x, y, z,
+//! reflectivity, tag, echo, line, time per point). Baseline: memcpy of the same packet bytes.
+//! Both report Throughput::Elements(points) so criterion's points/s figures compare directly.
+//!
+//! Data: $TWINFUSE_SHARED_DATA/livox (default ../shared/data relative to the repo); if the
+//! capture is absent, prints a message and benchmarks nothing.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use pcap_file::pcap::PcapReader;
+use twinfuse_livox::{DeviceType, IntervalSource, PointBuffer, PointDecoder};
+
+fn capture() -> PathBuf {
+    match std::env::var_os("TWINFUSE_SHARED_DATA") {
+        Some(p) => PathBuf::from(p),
+        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+    }
+    .join("livox/tele15_ptp_type2_imu_first600.pcap")
+}
+
+/// UDP payloads of the unfragmented Ethernet/IPv4 capture.
+fn udp_payloads(path: &PathBuf) -> Vec<Vec<u8>> {
+    let Ok(file) = std::fs::File::open(path) else {
+        return Vec::new();
+    };
+    let Ok(mut reader) = PcapReader::new(file) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    while let Some(Ok(pkt)) = reader.next_packet() {
+        let d = &pkt.data;
+        if d.len() < 42 || d[12..14] != [0x08, 0x00] || d[23] != 17 {
+            continue;
+        }
+        let ihl = usize::from(d[14] & 0x0F) * 4;
+        let total = usize::from(u16::from_be_bytes([d[16], d[17]]));
+        if let Some(udp) = d.get(14 + ihl..14 + total) {
+            out.push(udp[8..].to_vec());
+        }
+    }
+    out
+}
+
+fn bench(c: &mut Criterion) {
+    let path = capture();
+    let packets: Vec<Vec<u8>> = udp_payloads(&path)
+        .into_iter()
+        .filter(|p| p.len() == 1362)
+        .collect();
+    if packets.len() != 556 {
+        eprintln!(
+            "point_decode: expected 556 type-2 packets in {}, found {}; nothing to benchmark",
+            path.display(),
+            packets.len()
+        );
+        return;
+    }
+    let points = packets.len() as u64 * 96;
+    let mut group = c.benchmark_group("livox_point_decode");
+    group.throughput(Throughput::Elements(points));
+
+    let mut dec = PointDecoder::new(DeviceType::Tele15, IntervalSource::Estimated);
+    let mut buf = PointBuffer::with_capacity(points as usize);
+    group.bench_function("decode_tele15_556_packets", |b| {
+        b.iter(|| {
+            buf.clear();
+            for p in &packets {
+                let _ = black_box(dec.decode(black_box(p), &mut buf));
+            }
+            black_box(buf.len())
+        })
+    });
+
+    let mut copy = vec![0u8; packets.len() * 1362];
+    group.bench_function("memcpy_same_bytes", |b| {
+        b.iter(|| {
+            for (dst, p) in copy.chunks_exact_mut(1362).zip(&packets) {
+                dst.copy_from_slice(black_box(p));
+            }
+            black_box(copy.as_ptr())
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

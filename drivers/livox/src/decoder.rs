@@ -187,15 +187,13 @@ impl PointDecoder {
             interval_ps,
             lines: self.timing.lines,
         };
-        append(packet.payload(), &layout, spread, points);
+        let empty = append(packet.payload(), &layout, spread, points);
         let returns = points.len() - first;
         if samples < layout.nominal_samples {
             self.stats.short_packets += 1;
         }
         self.stats.returns += returns as u64;
-        self.stats.empty_returns += (first..points.len())
-            .filter(|&i| points.is_empty_return(i))
-            .count() as u64;
+        self.stats.empty_returns += empty;
         Ok(Decoded::Points(PointPacket {
             header,
             time,

@@ -177,7 +177,7 @@ fn mutated_packets_never_panic() {
             let i = (xorshift(&mut rng) as usize) % p.len();
             p[i] = xorshift(&mut rng) as u8;
         }
-        if xorshift(&mut rng) % 4 == 0 {
+        if xorshift(&mut rng).is_multiple_of(4) {
             p.truncate((xorshift(&mut rng) as usize) % (p.len() + 1));
         }
         let _ = Message::parse_bytes(&p);

@@ -33,7 +33,7 @@ pub fn emit_points(
     if dt.is_imu() {
         return Err(fault(dt, "IMU packets are written by emit_imu"));
     }
-    if returns.is_empty() || returns.len() % layout.echoes != 0 {
+    if returns.is_empty() || !returns.len().is_multiple_of(layout.echoes) {
         return Err(fault(
             dt,
             "return count is not a positive multiple of the echoes",

@@ -253,7 +253,7 @@ impl<T: AsRef<[u8]>> DataPacket<T> {
                 actual: self.b().len(),
             });
         }
-        if len % layout.sample_size != 0 {
+        if !len.is_multiple_of(layout.sample_size) {
             return Err(PacketError::PartialSample {
                 data_type: dt.into(),
                 offset: HEADER_LEN + n * layout.sample_size,

@@ -103,11 +103,6 @@ impl Spread {
 }
 
 #[inline(always)]
-fn i32_at(b: &[u8], i: usize) -> i32 {
-    i32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]])
-}
-
-#[inline(always)]
 fn u32_at(b: &[u8], i: usize) -> u32 {
     u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]])
 }
@@ -117,8 +112,14 @@ fn u16_at(b: &[u8], i: usize) -> u16 {
     u16::from_le_bytes([b[i], b[i + 1]])
 }
 
-/// Appends the returns of `payload` (whole samples of `layout`, checked by the caller).
-pub(crate) fn append(payload: &[u8], layout: &Layout, spread: Spread, out: &mut PointBuffer) {
+/// Appends the returns of `payload` (whole samples of `layout`, checked by the caller);
+/// returns how many were "no return" (x = y = z = 0, or depth 0).
+pub(crate) fn append(
+    payload: &[u8],
+    layout: &Layout,
+    spread: Spread,
+    out: &mut PointBuffer,
+) -> u64 {
     match (layout.spherical, layout.has_tag) {
         (false, false) => cartesian::<13, 1, false>(payload, spread, out),
         (false, true) => match layout.echoes {
@@ -136,46 +137,45 @@ pub(crate) fn append(payload: &[u8], layout: &Layout, spread: Spread, out: &mut 
 }
 
 /// Cartesian types: every return is a contiguous block of `B` bytes (x, y, z, refl[, tag]),
-/// `R` blocks per sample, so one pass per column over `chunks_exact(B)` fills the buffer with
-/// no per-point capacity checks.
+/// `R` blocks per sample. Each column is one pass over the fixed-size blocks; the iterators
+/// have an exact length, so `extend` writes straight into the reserved space with no
+/// per-point capacity or bounds checks. Returns the empty returns seen.
 fn cartesian<const B: usize, const R: usize, const TAG: bool>(
     payload: &[u8],
     spread: Spread,
     out: &mut PointBuffer,
-) {
-    let blocks = payload.chunks_exact(B);
+) -> u64 {
+    let (blocks, _) = payload.as_chunks::<B>();
     let n = blocks.len();
-    out.x_mm.extend(blocks.clone().map(|c| i32_at(c, 0) as f32));
-    out.y_mm.extend(blocks.clone().map(|c| i32_at(c, 4) as f32));
-    out.z_mm.extend(blocks.clone().map(|c| i32_at(c, 8) as f32));
-    out.reflectivity.extend(blocks.clone().map(|c| c[12]));
+    let word = |b: &[u8; B], o: usize| i32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    out.x_mm.extend(blocks.iter().map(|b| word(b, 0) as f32));
+    out.y_mm.extend(blocks.iter().map(|b| word(b, 4) as f32));
+    out.z_mm.extend(blocks.iter().map(|b| word(b, 8) as f32));
+    out.reflectivity.extend(blocks.iter().map(|b| b[12]));
     if TAG {
-        out.tag.extend(blocks.map(|c| c[B - 1]));
+        out.tag.extend(blocks.iter().map(|b| b[B - 1]));
     } else {
         out.tag.extend(core::iter::repeat_n(0, n));
     }
-    push_sample_columns::<R>(n, spread, out);
+    let empty = blocks
+        .iter()
+        .filter(|b| (word(b, 0) | word(b, 4) | word(b, 8)) == 0)
+        .count();
+    sample_columns::<R>(n, spread, out);
+    empty as u64
 }
 
-/// Echo, line and time columns for `n` returns of `R` per sample.
-#[inline(always)]
-fn push_sample_columns<const R: usize>(n: usize, spread: Spread, out: &mut PointBuffer) {
+/// Echo, line and time columns for `n` returns of `R` per sample, each one exact-length pass.
+fn sample_columns<const R: usize>(n: usize, spread: Spread, out: &mut PointBuffer) {
     out.echo.extend((0..n).map(|k| (k % R) as u8));
-    let lines = usize::from(spread.lines.max(1));
-    let mut line = 0usize;
-    let mut echo = 0usize;
-    out.line.extend((0..n).map(|_| {
-        let l = line as u8;
-        echo += 1;
-        if echo == R {
-            echo = 0;
-            line += 1;
-            if line == lines {
-                line = 0;
-            }
-        }
-        l
-    }));
+    match spread.lines {
+        0 | 1 => out.line.extend(core::iter::repeat_n(0, n)),
+        // The 6-line models, with a constant divisor.
+        6 => out.line.extend((0..n).map(|k| (k / R % 6) as u8)),
+        l => out
+            .line
+            .extend((0..n).map(|k| (k / R % usize::from(l)) as u8)),
+    }
     out.time_ns.extend((0..n).map(|k| spread.time(k / R)));
 }
 
@@ -201,30 +201,38 @@ fn spherical_single<const B: usize, const TAG: bool>(
     payload: &[u8],
     spread: Spread,
     out: &mut PointBuffer,
-) {
+) -> u64 {
     let samples = payload.chunks_exact(B);
     let n = samples.len();
+    let mut empty = 0;
     for s in samples {
-        let xyz = to_cartesian(u32_at(s, 0), u16_at(s, 4), u16_at(s, 6));
+        let depth = u32_at(s, 0);
+        empty += u64::from(depth == 0);
+        let xyz = to_cartesian(depth, u16_at(s, 4), u16_at(s, 6));
         push_point(out, xyz, s[8], if TAG { s[9] } else { 0 });
     }
-    push_sample_columns::<1>(n, spread, out);
+    sample_columns::<1>(n, spread, out);
+    empty
 }
 
 /// Types 5 and 8: theta, phi shared by `R` (depth u32, refl, tag) returns.
-fn spherical_multi<const R: usize>(payload: &[u8], spread: Spread, out: &mut PointBuffer) {
+fn spherical_multi<const R: usize>(payload: &[u8], spread: Spread, out: &mut PointBuffer) -> u64 {
     let size = 4 + 6 * R;
     let samples = payload.chunks_exact(size);
     let n = samples.len() * R;
+    let mut empty = 0;
     for s in samples {
         let (theta, phi) = (u16_at(s, 0), u16_at(s, 2));
         for e in 0..R {
             let o = 4 + 6 * e;
-            let xyz = to_cartesian(u32_at(s, o), theta, phi);
+            let depth = u32_at(s, o);
+            empty += u64::from(depth == 0);
+            let xyz = to_cartesian(depth, theta, phi);
             push_point(out, xyz, s[o + 4], s[o + 5]);
         }
     }
-    push_sample_columns::<R>(n, spread, out);
+    sample_columns::<R>(n, spread, out);
+    empty
 }
 
 #[cfg(test)]

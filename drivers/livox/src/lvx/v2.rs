@@ -180,7 +180,7 @@ impl<'a> Packages<'a> {
         let size = point_type
             .point_size()
             .ok_or(fail(PackageFault::UnknownDataType(h[17])))?;
-        if length as usize % size != 0 {
+        if !(length as usize).is_multiple_of(size) {
             return Err(fail(PackageFault::PointLength {
                 length,
                 point_size: size,
