@@ -39,7 +39,10 @@ mod tests {
     #[test]
     fn fletcher_of_ack_ack() {
         // ACK-ACK for CFG-VALSET as sent by a receiver: b5 62 05 01 02 00 06 8a 98 c1.
-        assert_eq!(ubx_fletcher(&[0x05, 0x01, 0x02, 0x00, 0x06, 0x8A]), [0x98, 0xC1]);
+        assert_eq!(
+            ubx_fletcher(&[0x05, 0x01, 0x02, 0x00, 0x06, 0x8A]),
+            [0x98, 0xC1]
+        );
     }
 
     #[test]

@@ -35,7 +35,9 @@ pub struct KeyFailure {
 pub enum Outcome<'a> {
     InProgress,
     /// Every key was answered; `rejected` lists the NAKed ones (empty: all set).
-    Done { rejected: &'a [KeyFailure] },
+    Done {
+        rejected: &'a [KeyFailure],
+    },
     /// The receiver stopped answering at this key; keys after it were not sent.
     Aborted {
         at: KeyFailure,

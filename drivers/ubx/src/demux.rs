@@ -47,7 +47,10 @@ impl<'a> NmeaSentence<'a> {
     /// `00` as `PUBX00`, the way u-blox documents name them).
     pub fn address(&self) -> ([u8; 8], usize) {
         let body = self.text.get(1..).unwrap_or_default();
-        let end = body.iter().position(|&c| c == b',' || c == b'*').unwrap_or(body.len());
+        let end = body
+            .iter()
+            .position(|&c| c == b',' || c == b'*')
+            .unwrap_or(body.len());
         let mut out = [0u8; 8];
         let mut n = 0;
         for &c in body.get(..end).unwrap_or_default() {

@@ -42,7 +42,9 @@ pub struct FrameError {
 /// id name (the `ublox` crate rejects the length or a field).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Error)]
 pub enum DecodeError {
-    #[error("{name} (0x{class:02X} 0x{id:02X}) at stream byte {offset}: payload is {got} bytes, expected {expected}")]
+    #[error(
+        "{name} (0x{class:02X} 0x{id:02X}) at stream byte {offset}: payload is {got} bytes, expected {expected}"
+    )]
     PayloadLength {
         name: &'static str,
         class: u8,

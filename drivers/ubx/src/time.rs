@@ -127,7 +127,11 @@ impl EpochTracker {
         // Pick the week that puts this epoch nearest the last one (iTOW wraps weekly).
         let tow = i64::from(itow_ms) * NS_PER_MS;
         let start = last.week() * NS_PER_WEEK;
-        let candidates = [start - NS_PER_WEEK + tow, start + tow, start + NS_PER_WEEK + tow];
+        let candidates = [
+            start - NS_PER_WEEK + tow,
+            start + tow,
+            start + NS_PER_WEEK + tow,
+        ];
         candidates
             .into_iter()
             .min_by_key(|t| (t - last.0).abs())
@@ -151,7 +155,10 @@ mod tests {
     fn week_rolls_with_itow() {
         let mut t = EpochTracker::default();
         let end_of_week = 604_799_000;
-        t.set(end_of_week, GpsTime::from_week_tow_ns(2050, i64::from(end_of_week) * NS_PER_MS));
+        t.set(
+            end_of_week,
+            GpsTime::from_week_tow_ns(2050, i64::from(end_of_week) * NS_PER_MS),
+        );
         assert_eq!(t.epoch(0), Some(GpsTime::from_week_tow_ns(2051, 0)));
         assert_eq!(t.epoch(604_798_000).map(GpsTime::week), Some(2050));
     }

@@ -53,9 +53,21 @@ fn counts_per_message_type_equal_the_reference_decoder() {
             .collect();
         assert_eq!(stats.rtcm3, want_rtcm, "{name}: RTCM3 counts");
 
-        assert_eq!(stats.demux.ubx_frames, f["ubx_total"].as_u64().unwrap(), "{name}");
-        assert_eq!(stats.demux.nmea_sentences, f["nmea_total"].as_u64().unwrap(), "{name}");
-        assert_eq!(stats.demux.rtcm3_frames, f["rtcm3_total"].as_u64().unwrap(), "{name}");
+        assert_eq!(
+            stats.demux.ubx_frames,
+            f["ubx_total"].as_u64().unwrap(),
+            "{name}"
+        );
+        assert_eq!(
+            stats.demux.nmea_sentences,
+            f["nmea_total"].as_u64().unwrap(),
+            "{name}"
+        );
+        assert_eq!(
+            stats.demux.rtcm3_frames,
+            f["rtcm3_total"].as_u64().unwrap(),
+            "{name}"
+        );
 
         // Checksum errors: the reference reports each as "... checksum ... invalid".
         let errors = f["errors"].as_object().expect("errors");
@@ -64,7 +76,11 @@ fn counts_per_message_type_equal_the_reference_decoder() {
             .filter(|(k, _)| k.contains("checksum"))
             .map(|(_, n)| n.as_u64().unwrap())
             .sum();
-        assert_eq!(stats.demux.checksum_errors(), want_ck, "{name}: checksum errors");
+        assert_eq!(
+            stats.demux.checksum_errors(),
+            want_ck,
+            "{name}: checksum errors"
+        );
         assert_eq!(stats.demux.length_errors(), 0, "{name}: length errors");
         assert_eq!(stats.decode_errors, 0, "{name}: typed decode errors");
 
@@ -88,7 +104,12 @@ fn counts_per_message_type_equal_the_reference_decoder() {
         );
         eprintln!(
             "{name}: {} UBX, {} NMEA, {} RTCM3, garbage {} runs / {} bytes, truncated {} bytes",
-            d.ubx_frames, d.nmea_sentences, d.rtcm3_frames, d.garbage_runs, d.garbage_bytes, d.truncated_bytes
+            d.ubx_frames,
+            d.nmea_sentences,
+            d.rtcm3_frames,
+            d.garbage_runs,
+            d.garbage_bytes,
+            d.truncated_bytes
         );
     }
 }

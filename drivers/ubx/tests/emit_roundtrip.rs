@@ -36,8 +36,19 @@ fn typed_messages_emit_their_original_payload() {
         let Some(bytes) = capture(name) else { return };
         let (recs, _) = run(&bytes, 4096);
         for r in &recs {
-            let Rec::Ubx { offset, class, id, message, .. } = r else { continue };
-            let Some(payload) = emit(message) else { continue };
+            let Rec::Ubx {
+                offset,
+                class,
+                id,
+                message,
+                ..
+            } = r
+            else {
+                continue;
+            };
+            let Some(payload) = emit(message) else {
+                continue;
+            };
             let o = *offset as usize;
             let len = usize::from(u16::from_le_bytes([bytes[o + 4], bytes[o + 5]]));
             assert_eq!(payload, bytes[o + 6..o + 6 + len], "{name} at {offset}");
@@ -47,7 +58,9 @@ fn typed_messages_emit_their_original_payload() {
             assert_eq!(frame, bytes[o..o + 8 + len], "{name} at {offset}: frame");
             let mut d = Demuxer::new();
             d.push(&frame);
-            let Some(Event::Frame(Frame::Ubx(f))) = d.next() else { panic!("no frame") };
+            let Some(Event::Frame(Frame::Ubx(f))) = d.next() else {
+                panic!("no frame")
+            };
             assert_eq!(decode(&f).as_ref(), Ok(message));
             checked += 1;
         }

@@ -13,12 +13,16 @@ use twinfuse_ubx::{
 
 #[test]
 fn nav_pvt_epoch_agrees_with_nav_timegps_on_a_real_log() {
-    let Some(bytes) = capture("gpsd_zed-f9p_hpg111_hp.ubx") else { return };
+    let Some(bytes) = capture("gpsd_zed-f9p_hpg111_hp.ubx") else {
+        return;
+    };
     let (recs, stats) = run(&bytes, 4096);
     let mut pvt_epochs = std::collections::BTreeMap::new();
     let mut checked = 0;
     for r in &recs {
-        let Rec::Ubx { message, epoch, .. } = r else { continue };
+        let Rec::Ubx { message, epoch, .. } = r else {
+            continue;
+        };
         match message {
             Message::NavPvt(p) => {
                 pvt_epochs.insert(p.itow_ms, epoch.expect("valid date and time"));
@@ -31,7 +35,10 @@ fn nav_pvt_epoch_agrees_with_nav_timegps_on_a_real_log() {
                 assert!((pvt.0 - own.0).abs() <= 5, "{pvt:?} vs {own:?}");
                 checked += 1;
             }
-            Message::NavHpPosLlh(_) | Message::NavTimeUtc(_) | Message::NavTimeLs(_) | Message::NavEoe(_) => {
+            Message::NavHpPosLlh(_)
+            | Message::NavTimeUtc(_)
+            | Message::NavTimeLs(_)
+            | Message::NavEoe(_) => {
                 let itow = message.itow_ms().unwrap();
                 assert_eq!(*epoch, Some(pvt_epochs[&itow]), "{message:?}");
             }
@@ -43,7 +50,10 @@ fn nav_pvt_epoch_agrees_with_nav_timegps_on_a_real_log() {
     let first = stats.first_epoch.expect("first epoch");
     assert_eq!(first.week(), 2050);
     assert_eq!(first.tow_ns(), 163_177_999_872_241);
-    assert_eq!(stats.last_epoch.map(|t| t.0 - first.0 > 27 * NS_PER_S), Some(true));
+    assert_eq!(
+        stats.last_epoch.map(|t| t.0 - first.0 > 27 * NS_PER_S),
+        Some(true)
+    );
 }
 
 fn pvt(itow_ms: u32, utc: UtcFields, flags: u8) -> NavPvt {
@@ -120,7 +130,9 @@ fn leap_second_epoch() {
     assert_eq!(times[1].0 - times[0].0, NS_PER_S);
     assert_eq!(times[2].0 - times[1].0, NS_PER_S);
     assert_eq!(times[1].tai_ns() - times[1].0, TAI_MINUS_GPS_NS);
-    let Message::NavPvt(p) = &got[1].0 else { panic!() };
+    let Message::NavPvt(p) = &got[1].0 else {
+        panic!()
+    };
     assert_eq!(p.utc.sec, 60);
 }
 
@@ -157,7 +169,13 @@ fn rtk_fixed_and_float_flags() {
     // flags: gnssFixOK | diffSoln | carrSoln << 6.
     let mut stream = Vec::new();
     for carr in 0..4u8 {
-        write_ubx_frame(0x01, 0x07, &pvt(1000, u, 0x03 | carr << 6).emit(), &mut stream).unwrap();
+        write_ubx_frame(
+            0x01,
+            0x07,
+            &pvt(1000, u, 0x03 | carr << 6).emit(),
+            &mut stream,
+        )
+        .unwrap();
     }
     let got: Vec<CarrierSolution> = decode_all(&stream)
         .iter()
@@ -171,7 +189,12 @@ fn rtk_fixed_and_float_flags() {
         .collect();
     assert_eq!(
         got,
-        [CarrierSolution::None, CarrierSolution::Float, CarrierSolution::Fixed, CarrierSolution::Unknown(3)]
+        [
+            CarrierSolution::None,
+            CarrierSolution::Float,
+            CarrierSolution::Fixed,
+            CarrierSolution::Unknown(3)
+        ]
     );
     // The reserved code 3 is counted, not an error.
     let mut dec = GnssDecoder::new();

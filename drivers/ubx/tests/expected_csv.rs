@@ -61,7 +61,10 @@ fn nav_pvt_and_hpposllh_rows() {
         let fr = frames(&recs);
         let (mut pvt, mut hp) = (0, 0);
         for fields in &rows {
-            let r = Row { header: &header, fields };
+            let r = Row {
+                header: &header,
+                fields,
+            };
             match (r.get("msg"), message_at(&fr, r.int("index"))) {
                 ("NAV-PVT", Message::NavPvt(p)) => {
                     check_pvt(&r, p);
@@ -83,7 +86,10 @@ fn nav_pvt_and_hpposllh_rows() {
                     assert_eq!(i64::from(h.invalid_llh()), r.int("invalidLlh"));
                     hp += 1;
                 }
-                (want, got) => panic!("{name} row {:?}: expected {want}, got {got:?}", r.get("index")),
+                (want, got) => panic!(
+                    "{name} row {:?}: expected {want}, got {got:?}",
+                    r.get("index")
+                ),
             }
         }
         assert_eq!(pvt + hp, rows.len(), "{name}");
@@ -93,7 +99,9 @@ fn nav_pvt_and_hpposllh_rows() {
 
 #[test]
 fn nav_timeutc_timels_eoe_rows() {
-    let Some(bytes) = capture("gpsd_zed-f9p_hpg111_hp.ubx") else { return };
+    let Some(bytes) = capture("gpsd_zed-f9p_hpg111_hp.ubx") else {
+        return;
+    };
     let (recs, _) = run(&bytes, 4096);
     let fr = frames(&recs);
 
@@ -101,7 +109,9 @@ fn nav_timeutc_timels_eoe_rows() {
     assert_eq!(rows.len(), 29);
     for fields in &rows {
         let r = Row { header: &h, fields };
-        let Message::NavTimeUtc(m) = message_at(&fr, r.int("index")) else { panic!("not TIMEUTC") };
+        let Message::NavTimeUtc(m) = message_at(&fr, r.int("index")) else {
+            panic!("not TIMEUTC")
+        };
         assert_eq!(i64::from(m.itow_ms), r.int("iTOW"));
         assert_eq!(i64::from(m.t_acc_ns), r.int("tAcc"));
         assert_eq!(i64::from(m.utc.nano), r.int("nano"));
@@ -122,7 +132,9 @@ fn nav_timeutc_timels_eoe_rows() {
     assert_eq!(rows.len(), 29);
     for fields in &rows {
         let r = Row { header: &h, fields };
-        let Message::NavTimeLs(m) = message_at(&fr, r.int("index")) else { panic!("not TIMELS") };
+        let Message::NavTimeLs(m) = message_at(&fr, r.int("index")) else {
+            panic!("not TIMELS")
+        };
         assert_eq!(i64::from(m.itow_ms), r.int("iTOW"));
         assert_eq!(i64::from(m.version), r.int("version"));
         assert_eq!(i64::from(m.src_of_curr_ls.raw()), r.int("srcOfCurrLs"));
@@ -133,7 +145,10 @@ fn nav_timeutc_timels_eoe_rows() {
         assert_eq!(i64::from(m.date_of_ls_gps_wn), r.int("dateOfLsGpsWn"));
         assert_eq!(i64::from(m.date_of_ls_gps_dn), r.int("dateOfLsGpsDn"));
         assert_eq!(i64::from(m.valid_curr_ls()), r.int("validCurrLs"));
-        assert_eq!(i64::from(m.valid_time_to_ls_event()), r.int("validTimeToLsEvent"));
+        assert_eq!(
+            i64::from(m.valid_time_to_ls_event()),
+            r.int("validTimeToLsEvent")
+        );
         // pyubx2 prints multi-byte reserved fields as one little-endian integer.
         let le = |b: &[u8]| b.iter().rev().fold(0i64, |acc, &x| acc << 8 | i64::from(x));
         assert_eq!(le(&m.reserved0), r.int("reserved0"));
@@ -144,24 +159,33 @@ fn nav_timeutc_timels_eoe_rows() {
     assert_eq!(rows.len(), 29);
     for fields in &rows {
         let r = Row { header: &h, fields };
-        let Message::NavEoe(m) = message_at(&fr, r.int("index")) else { panic!("not EOE") };
+        let Message::NavEoe(m) = message_at(&fr, r.int("index")) else {
+            panic!("not EOE")
+        };
         assert_eq!(i64::from(m.itow_ms), r.int("iTOW"));
     }
 }
 
 #[test]
 fn tim_tp_rows() {
-    let Some(bytes) = capture("gpsd_neo-m8t_timing_timtp.ubx") else { return };
+    let Some(bytes) = capture("gpsd_neo-m8t_timing_timtp.ubx") else {
+        return;
+    };
     let (recs, _) = run(&bytes, 4096);
     let fr = frames(&recs);
     let (h, rows) = expected_csv("gpsd_neo-m8t_timing_timtp.tim-tp.csv").expect("csv");
     assert_eq!(rows.len(), 152);
     for fields in &rows {
         let r = Row { header: &h, fields };
-        let Message::TimTp(m) = message_at(&fr, r.int("index")) else { panic!("not TIM-TP") };
+        let Message::TimTp(m) = message_at(&fr, r.int("index")) else {
+            panic!("not TIM-TP")
+        };
         assert_eq!(i64::from(m.tow_ms), r.int("towMS"));
         // pyubx2 scales towSubMS by 2^-32 ms.
-        assert_eq!(f64::from(m.tow_sub_ms) * 2f64.powi(-32), r.float("towSubMS"));
+        assert_eq!(
+            f64::from(m.tow_sub_ms) * 2f64.powi(-32),
+            r.float("towSubMS")
+        );
         assert_eq!(i64::from(m.q_err_ps), r.int("qErr"));
         assert_eq!(i64::from(m.week), r.int("week"));
         assert_eq!(i64::from(m.time_base_utc()), r.int("timeBase"));
@@ -176,7 +200,9 @@ fn tim_tp_rows() {
 
 #[test]
 fn nav_cov_rows() {
-    let Some(bytes) = capture("pyubx2_zed-x20p_nav_all.ubx") else { return };
+    let Some(bytes) = capture("pyubx2_zed-x20p_nav_all.ubx") else {
+        return;
+    };
     let (recs, _) = run(&bytes, 4096);
     let fr = frames(&recs);
     let (h, rows) = expected_csv("pyubx2_zed-x20p_nav_all.nav-cov.csv").expect("csv");
@@ -184,17 +210,29 @@ fn nav_cov_rows() {
     let names = ["NN", "NE", "ND", "EE", "ED", "DD"];
     for fields in &rows {
         let r = Row { header: &h, fields };
-        let Message::NavCov(m) = message_at(&fr, r.int("index")) else { panic!("not COV") };
+        let Message::NavCov(m) = message_at(&fr, r.int("index")) else {
+            panic!("not COV")
+        };
         assert_eq!(i64::from(m.itow_ms), r.int("iTOW"));
         assert_eq!(i64::from(m.version), r.int("version"));
         assert_eq!(i64::from(m.pos_cov_valid), r.int("posCovValid"));
         assert_eq!(i64::from(m.vel_cov_valid), r.int("velCovValid"));
-        let le = m.reserved.iter().rev().fold(0u128, |acc, &x| acc << 8 | u128::from(x));
+        let le = m
+            .reserved
+            .iter()
+            .rev()
+            .fold(0u128, |acc, &x| acc << 8 | u128::from(x));
         assert_eq!(le.to_string(), r.get("reserved0"));
         for (i, n) in names.iter().enumerate() {
             // pyubx2 prints the f32 widened to f64 with the shortest round-trip repr.
-            assert_eq!(f64::from(m.pos_cov_ned_m2[i]), r.float(&format!("posCov{n}")));
-            assert_eq!(f64::from(m.vel_cov_ned_m2_s2[i]), r.float(&format!("velCov{n}")));
+            assert_eq!(
+                f64::from(m.pos_cov_ned_m2[i]),
+                r.float(&format!("posCov{n}"))
+            );
+            assert_eq!(
+                f64::from(m.vel_cov_ned_m2_s2[i]),
+                r.float(&format!("velCov{n}"))
+            );
         }
     }
 }
@@ -202,7 +240,9 @@ fn nav_cov_rows() {
 #[test]
 fn nav_relposned_rows() {
     for name in ["pyubx2_zed-x20p_nav_all", "pyubx2_zed-f9p_ucenter_config"] {
-        let Some(bytes) = capture(&format!("{name}.ubx")) else { return };
+        let Some(bytes) = capture(&format!("{name}.ubx")) else {
+            return;
+        };
         let (recs, _) = run(&bytes, 4096);
         let fr = frames(&recs);
         let (h, rows) = expected_csv(&format!("{name}.nav-relposned.csv")).expect("csv");
@@ -220,8 +260,14 @@ fn nav_relposned_rows() {
             assert_eq!(n as f64 / 100.0, r.float("relPosN"));
             assert_eq!(e as f64 / 100.0, r.float("relPosE"));
             assert_eq!(d as f64 / 100.0, r.float("relPosD"));
-            assert_eq!(m.rel_pos_length_e4m() as f64 / 100.0, r.float("relPosLength"));
-            assert_eq!(f64::from(m.rel_pos_heading_e5deg) * 1e-5, r.float("relPosHeading"));
+            assert_eq!(
+                m.rel_pos_length_e4m() as f64 / 100.0,
+                r.float("relPosLength")
+            );
+            assert_eq!(
+                f64::from(m.rel_pos_heading_e5deg) * 1e-5,
+                r.float("relPosHeading")
+            );
             assert_eq!(f64::from(m.acc_e4m[0]) / 10.0, r.float("accN"));
             assert_eq!(f64::from(m.acc_e4m[1]) / 10.0, r.float("accE"));
             assert_eq!(f64::from(m.acc_e4m[2]) / 10.0, r.float("accD"));
@@ -234,7 +280,10 @@ fn nav_relposned_rows() {
             assert_eq!(i64::from(m.is_moving()), r.int("isMoving"));
             assert_eq!(i64::from(m.ref_pos_miss()), r.int("refPosMiss"));
             assert_eq!(i64::from(m.ref_obs_miss()), r.int("refObsMiss"));
-            assert_eq!(i64::from(m.rel_pos_heading_valid()), r.int("relPosHeadingValid"));
+            assert_eq!(
+                i64::from(m.rel_pos_heading_valid()),
+                r.int("relPosHeadingValid")
+            );
             assert_eq!(i64::from(m.rel_pos_normalized()), r.int("relPosNormalized"));
         }
     }

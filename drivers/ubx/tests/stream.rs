@@ -33,11 +33,16 @@ fn errors(recs: &[Rec]) -> Vec<FrameError> {
 
 #[test]
 fn bad_checksum_log_gives_one_error_and_every_good_frame() {
-    let Some(bytes) = capture("pyubx2_nav_badchecksum.ubx") else { return };
+    let Some(bytes) = capture("pyubx2_nav_badchecksum.ubx") else {
+        return;
+    };
     let (recs, stats) = run(&bytes, 4096);
     assert_eq!(stats.demux.ubx_frames, 25);
     assert_eq!(stats.demux.ubx_bad_checksum, 1);
-    assert_eq!(stats.demux.checksum_errors() + stats.demux.length_errors(), 1);
+    assert_eq!(
+        stats.demux.checksum_errors() + stats.demux.length_errors(),
+        1
+    );
     // The NAV-SAT (0x01 0x35, 524-byte payload) at byte 758 has checksum ba d3 instead of
     // 29 07 (found independently with a Python Fletcher scan); the scan restarts inside it,
     // so the 0xB5 0x62 at byte 765 of its payload must not count as a second error.
@@ -62,12 +67,17 @@ fn bad_checksum_log_gives_one_error_and_every_good_frame() {
     let next = frames(&recs)
         .into_iter()
         .find(|r| matches!(r, Rec::Ubx { offset, .. } if *offset > 758));
-    assert!(matches!(next, Some(Rec::Ubx { offset: 1290, .. })), "{next:?}");
+    assert!(
+        matches!(next, Some(Rec::Ubx { offset: 1290, .. })),
+        "{next:?}"
+    );
 }
 
 #[test]
 fn ubx_rtcm3_log_gives_all_16_ubx_and_15_rtcm3() {
-    let Some(bytes) = capture("gpsd_zed-f9p_hpg113_ubx_rtcm3.ubx") else { return };
+    let Some(bytes) = capture("gpsd_zed-f9p_hpg113_ubx_rtcm3.ubx") else {
+        return;
+    };
     for chunk in [1, 7, 4096] {
         let (recs, stats) = run(&bytes, chunk);
         assert_eq!(stats.demux.ubx_frames, 16, "chunk {chunk}");
@@ -84,14 +94,19 @@ fn ubx_rtcm3_log_gives_all_16_ubx_and_15_rtcm3() {
         sorted.sort_unstable();
         assert_eq!(
             sorted,
-            [1004, 1004, 1008, 1012, 1012, 1033, 1077, 1077, 1087, 1087, 1230, 1230, 1230, 4072, 4072]
+            [
+                1004, 1004, 1008, 1012, 1012, 1033, 1077, 1077, 1087, 1087, 1230, 1230, 1230, 4072,
+                4072
+            ]
         );
     }
 }
 
 #[test]
 fn nmea_only_log() {
-    let Some(bytes) = capture("gpsd_zed-f9p_hpg111_nmea_only.nmea") else { return };
+    let Some(bytes) = capture("gpsd_zed-f9p_hpg111_nmea_only.nmea") else {
+        return;
+    };
     let (recs, stats) = run(&bytes, 1);
     assert_eq!(stats.demux.nmea_sentences, 1015);
     assert_eq!(stats.nmea.get("GNGGA"), Some(&29));
@@ -118,7 +133,9 @@ fn noise(seed: u64, n: usize) -> Vec<u8> {
     let mut x = seed;
     (0..n)
         .map(|_| {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (x >> 33) as u8
         })
         .collect()
@@ -126,7 +143,11 @@ fn noise(seed: u64, n: usize) -> Vec<u8> {
 
 #[test]
 fn garbage_between_frames_loses_nothing() {
-    for name in ["gpsd_zed-f9p_hpg113_ubx_rtcm3.ubx", "pyubx2_mixed_nmea_ubx_epoch.ubx", "gpsd_zed-f9p_hpg111_hp.ubx"] {
+    for name in [
+        "gpsd_zed-f9p_hpg113_ubx_rtcm3.ubx",
+        "pyubx2_mixed_nmea_ubx_epoch.ubx",
+        "gpsd_zed-f9p_hpg111_hp.ubx",
+    ] {
         let Some(bytes) = capture(name) else { return };
         let (clean, _) = run(&bytes, 4096);
         let spans: Vec<(u64, u64)> = frames(&clean)
@@ -157,11 +178,18 @@ fn garbage_between_frames_loses_nothing() {
 
         let (recs, _) = run(&dirty, 5);
         let strip = |v: &[Rec]| -> Vec<Rec> {
-            v.iter().filter(|r| r.is_frame()).map(without_offset).collect()
+            v.iter()
+                .filter(|r| r.is_frame())
+                .map(without_offset)
+                .collect()
         };
         assert_eq!(strip(&recs), strip(&clean), "{name}");
         let garbage = |v: &[Rec]| -> u64 {
-            errors(v).iter().filter(|e| e.kind == FrameErrorKind::Garbage).map(|e| u64::from(e.len)).sum()
+            errors(v)
+                .iter()
+                .filter(|e| e.kind == FrameErrorKind::Garbage)
+                .map(|e| u64::from(e.len))
+                .sum()
         };
         // Random noise can hold a real-looking checksum failure; it must still never eat
         // a frame, and every injected byte is reported as garbage.
@@ -171,7 +199,9 @@ fn garbage_between_frames_loses_nothing() {
 
 #[test]
 fn log_starting_mid_frame_resynchronises() {
-    let Some(bytes) = capture("gpsd_zed-f9p_hpg111_hp.ubx") else { return };
+    let Some(bytes) = capture("gpsd_zed-f9p_hpg111_hp.ubx") else {
+        return;
+    };
     let (clean, _) = run(&bytes, 4096);
     for cut in [1usize, 7, 50, 99] {
         let (recs, stats) = run(&bytes[cut..], 1);
@@ -179,16 +209,35 @@ fn log_starting_mid_frame_resynchronises() {
         // The first NAV-PVT (100 bytes) is lost, every later frame is found. (Epoch
         // times of that first epoch's other messages wait for its NAV-TIMEGPS week.)
         let bare = |r: &Rec| match without_offset(r) {
-            Rec::Ubx { class, id, message, .. } => Rec::Ubx { offset: 0, class, id, message, epoch: None },
+            Rec::Ubx {
+                class, id, message, ..
+            } => Rec::Ubx {
+                offset: 0,
+                class,
+                id,
+                message,
+                epoch: None,
+            },
             other => other,
         };
         assert_eq!(fr.len(), frames(&clean).len() - 1, "cut {cut}");
         assert_eq!(
             fr.iter().map(|r| bare(r)).collect::<Vec<_>>(),
-            frames(&clean)[1..].iter().map(|r| bare(r)).collect::<Vec<_>>()
+            frames(&clean)[1..]
+                .iter()
+                .map(|r| bare(r))
+                .collect::<Vec<_>>()
         );
         let e = errors(&recs);
-        assert_eq!(e[0], FrameError { kind: FrameErrorKind::Garbage, protocol: None, offset: 0, len: (100 - cut) as u32 });
+        assert_eq!(
+            e[0],
+            FrameError {
+                kind: FrameErrorKind::Garbage,
+                protocol: None,
+                offset: 0,
+                len: (100 - cut) as u32
+            }
+        );
         assert_eq!(stats.demux.checksum_errors(), 0);
     }
 }
@@ -217,7 +266,9 @@ fn offset(r: &Rec) -> u64 {
 fn without_offset(r: &Rec) -> Rec {
     let mut r = r.clone();
     match &mut r {
-        Rec::Ubx { offset, .. } | Rec::Nmea { offset, .. } | Rec::Rtcm3 { offset, .. } => *offset = 0,
+        Rec::Ubx { offset, .. } | Rec::Nmea { offset, .. } | Rec::Rtcm3 { offset, .. } => {
+            *offset = 0
+        }
         _ => {}
     }
     r

@@ -76,23 +76,26 @@ impl NavHpPosLlh {
 
     pub fn emit(&self) -> [u8; NAV_HPPOSLLH_LEN] {
         let mut w = Writer::<NAV_HPPOSLLH_LEN>::new();
-        w.put(0, &[self.version, self.reserved[0], self.reserved[1], self.flags])
-            .put(4, &self.itow_ms.to_le_bytes())
-            .put(8, &self.lon_e7deg.to_le_bytes())
-            .put(12, &self.lat_e7deg.to_le_bytes())
-            .put(16, &self.height_ellipsoid_mm.to_le_bytes())
-            .put(20, &self.height_msl_mm.to_le_bytes())
-            .put(
-                24,
-                &[
-                    self.lon_hp_e9deg as u8,
-                    self.lat_hp_e9deg as u8,
-                    self.height_ellipsoid_hp_e4m as u8,
-                    self.height_msl_hp_e4m as u8,
-                ],
-            )
-            .put(28, &self.h_acc_e4m.to_le_bytes())
-            .put(32, &self.v_acc_e4m.to_le_bytes());
+        w.put(
+            0,
+            &[self.version, self.reserved[0], self.reserved[1], self.flags],
+        )
+        .put(4, &self.itow_ms.to_le_bytes())
+        .put(8, &self.lon_e7deg.to_le_bytes())
+        .put(12, &self.lat_e7deg.to_le_bytes())
+        .put(16, &self.height_ellipsoid_mm.to_le_bytes())
+        .put(20, &self.height_msl_mm.to_le_bytes())
+        .put(
+            24,
+            &[
+                self.lon_hp_e9deg as u8,
+                self.lat_hp_e9deg as u8,
+                self.height_ellipsoid_hp_e4m as u8,
+                self.height_msl_hp_e4m as u8,
+            ],
+        )
+        .put(28, &self.h_acc_e4m.to_le_bytes())
+        .put(32, &self.v_acc_e4m.to_le_bytes());
         w.0
     }
 }

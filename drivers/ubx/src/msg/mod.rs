@@ -62,7 +62,10 @@ pub enum Message {
     AckAck(Ack),
     AckNak(Ack),
     /// Any other message: valid frame, payload not typed here (see the raw frame).
-    Other { class: u8, id: u8 },
+    Other {
+        class: u8,
+        id: u8,
+    },
 }
 
 impl Message {

@@ -147,7 +147,10 @@ impl NavPvt {
             .put(6, &[u.month, u.day, u.hour, u.min, u.sec, self.valid])
             .put(12, &self.t_acc_ns.to_le_bytes())
             .put(16, &u.nano.to_le_bytes())
-            .put(20, &[self.fix_type.raw(), self.flags, self.flags2, self.num_sv])
+            .put(
+                20,
+                &[self.fix_type.raw(), self.flags, self.flags2, self.num_sv],
+            )
             .put(24, &self.lon_e7deg.to_le_bytes())
             .put(28, &self.lat_e7deg.to_le_bytes())
             .put(32, &self.height_ellipsoid_mm.to_le_bytes())

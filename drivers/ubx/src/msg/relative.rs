@@ -57,7 +57,12 @@ impl NavCov {
             ],
         );
         w.put(7, &self.reserved);
-        for (i, v) in self.pos_cov_ned_m2.iter().chain(&self.vel_cov_ned_m2_s2).enumerate() {
+        for (i, v) in self
+            .pos_cov_ned_m2
+            .iter()
+            .chain(&self.vel_cov_ned_m2_s2)
+            .enumerate()
+        {
             w.put(16 + 4 * i, &v.to_le_bytes());
         }
         w.0
@@ -94,7 +99,11 @@ impl NavRelPosNed {
             reserved0: raw.get(1).copied().unwrap_or_default(),
             ref_station_id: p.ref_station_id(),
             itow_ms: p.itow(),
-            rel_pos_ned_cm: [p.rel_pos_n_cm_raw(), p.rel_pos_e_cm_raw(), p.rel_pos_d_cm_raw()],
+            rel_pos_ned_cm: [
+                p.rel_pos_n_cm_raw(),
+                p.rel_pos_e_cm_raw(),
+                p.rel_pos_d_cm_raw(),
+            ],
             rel_pos_length_cm: p.rel_pos_length_cm_raw(),
             rel_pos_heading_e5deg: p.rel_pos_heading_degrees_raw(),
             reserved1: super::le::bytes_at(raw, 28),
@@ -159,7 +168,10 @@ impl NavRelPosNed {
         self.bit(9)
     }
     pub(crate) fn unknown_codes(&self) -> u32 {
-        unknown(&[matches!(self.carrier_solution(), CarrierSolution::Unknown(_))])
+        unknown(&[matches!(
+            self.carrier_solution(),
+            CarrierSolution::Unknown(_)
+        )])
     }
     pub fn emit(&self) -> [u8; NAV_RELPOSNED_LEN] {
         let mut w = Writer::<NAV_RELPOSNED_LEN>::new();

@@ -83,7 +83,9 @@ pub fn expected_csv(name: &str) -> Option<(Vec<String>, Vec<Vec<String>>)> {
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines().filter(|l| !l.is_empty());
     let header = lines.next()?.split(',').map(str::to_owned).collect();
-    let rows = lines.map(|l| l.split(',').map(str::to_owned).collect()).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect();
     Some((header, rows))
 }
 
@@ -123,7 +125,12 @@ pub fn fixed(value: i64, decimals: u32) -> String {
     if decimals == 0 {
         return format!("{sign}{a}");
     }
-    format!("{sign}{}.{:0width$}", a / s, a % s, width = decimals as usize)
+    format!(
+        "{sign}{}.{:0width$}",
+        a / s,
+        a % s,
+        width = decimals as usize
+    )
 }
 
 /// The frames of the stream in order (1-based index as the expected CSVs count them).
