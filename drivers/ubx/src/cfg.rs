@@ -2,9 +2,9 @@
 //! port's input/output protocols, as `ublox` crate key/value items and as frame bytes.
 //! Nothing is sent here; ingest writes the bytes and [`crate::Configurator`] checks ACKs.
 
+use ublox::cfg_rate::AlignmentToReferenceTime;
 use ublox::cfg_val::CfgVal;
 use ublox::packets::cfg_val::{CfgLayerSet, CfgValSetBuilder};
-use ublox::{cfg_rate::AlignmentToReferenceTime, cfg_val::CfgKey};
 
 use crate::error::ConfigError;
 
@@ -150,11 +150,6 @@ pub fn valset_frame(layers: Layers, items: &[CfgVal]) -> Result<Vec<u8>, ConfigE
 /// Numeric key id of an item (what u-blox documents and a NAK report names).
 pub fn key_id(item: &CfgVal) -> u32 {
     item.key() as u32
-}
-
-/// The `ublox` crate's name for the key.
-pub fn key_of(item: &CfgVal) -> CfgKey {
-    item.key()
 }
 
 fn protocol_items(port: Port, out: PortProtocols, inp: PortProtocols) -> Vec<CfgVal> {

@@ -106,7 +106,9 @@ impl Frame<'_> {
     }
 }
 
-/// What [`Demuxer::next`] hands out, in stream order.
+/// What [`Demuxer::next`] hands out, in stream order of where each ends: a garbage run is
+/// reported when the next frame (or the end of the log) closes it, so a checksum error
+/// inside it comes first.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Event<'a> {
     Frame(Frame<'a>),
@@ -478,5 +480,75 @@ fn examine_rtcm(b: &[u8]) -> Candidate {
         Candidate::Valid(total)
     } else {
         Candidate::Rejected(FrameErrorKind::BadChecksum, Protocol::Rtcm3, total)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn events(bytes: &[u8]) -> (Vec<String>, DemuxStats) {
+        let mut d = Demuxer::new();
+        let mut out = Vec::new();
+        for b in bytes {
+            d.push(std::slice::from_ref(b));
+            while let Some(e) = d.next() {
+                out.push(format!("{e:?}"));
+            }
+        }
+        d.finish();
+        while let Some(e) = d.next() {
+            out.push(format!("{e:?}"));
+        }
+        (out, *d.stats())
+    }
+
+    #[test]
+    fn nmea_bad_checksum_names_its_offset() {
+        let s = b"xx$GPGLL,4916.45,N,12311.12,W,225444,A*32\r\n$GPGLL,4916.45,N,12311.12,W,225444,A*31\r\n";
+        let (ev, st) = events(s);
+        assert_eq!(st.nmea_bad_checksum, 1);
+        assert_eq!(st.nmea_sentences, 1);
+        // The checksum error is reported when found; the garbage run holding it (from the
+        // two stray bytes to the next sentence) when it ends.
+        assert!(
+            ev[0].contains("BadChecksum") && ev[0].contains("offset: 2"),
+            "{ev:?}"
+        );
+        assert!(
+            ev[1].contains("Garbage") && ev[1].contains("offset: 0, len: 43"),
+            "{ev:?}"
+        );
+        assert_eq!(st.garbage_bytes + st.nmea_bytes, s.len() as u64);
+    }
+
+    #[test]
+    fn ubx_length_above_the_maximum_is_a_bad_length() {
+        let mut s = vec![0xB5, 0x62, 0x01, 0x07, 0xFF, 0xFF];
+        let mut eoe = Vec::new();
+        crate::write_ubx_frame(0x01, 0x61, &[1, 2, 3, 4], &mut eoe);
+        s.extend_from_slice(&eoe);
+        let (_, st) = events(&s);
+        assert_eq!(
+            (st.ubx_bad_length, st.ubx_frames, st.garbage_bytes),
+            (1, 1, 6)
+        );
+    }
+
+    #[test]
+    fn stream_cut_inside_a_frame_is_truncated_not_corrupt() {
+        let mut s = Vec::new();
+        crate::write_ubx_frame(0x01, 0x61, &[1, 2, 3, 4], &mut s);
+        crate::write_ubx_frame(0x01, 0x61, &[5, 6, 7, 8], &mut s);
+        s.truncate(s.len() - 3);
+        let (ev, st) = events(&s);
+        assert_eq!(
+            (st.ubx_frames, st.truncated_bytes, st.checksum_errors()),
+            (1, 9, 0)
+        );
+        assert!(
+            ev.last()
+                .is_some_and(|e| e.contains("Truncated") && e.contains("offset: 12"))
+        );
     }
 }

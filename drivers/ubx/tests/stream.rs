@@ -273,3 +273,83 @@ fn without_offset(r: &Rec) -> Rec {
     }
     r
 }
+
+/// Flips one bit at `at` and returns the decoded records.
+fn corrupt(bytes: &[u8], at: usize) -> (Vec<Rec>, twinfuse_ubx::StreamStats) {
+    let mut b = bytes.to_vec();
+    b[at] ^= 0x04;
+    run(&b, 13)
+}
+
+#[test]
+fn corrupted_nmea_and_rtcm3_frames_are_counted_at_their_offset() {
+    if let Some(bytes) = capture("gpsd_zed-f9p_hpg111_nmea_only.nmea") {
+        let (clean, _) = run(&bytes, 4096);
+        let Rec::Nmea { offset, text } = &clean[10] else {
+            panic!()
+        };
+        let (recs, stats) = corrupt(&bytes, *offset as usize + text.len() / 2);
+        assert_eq!(stats.demux.nmea_bad_checksum, 1);
+        assert_eq!(stats.demux.nmea_sentences, 1014);
+        assert_eq!(errors(&recs)[0].kind, FrameErrorKind::BadChecksum);
+        assert_eq!(errors(&recs)[0].protocol, Some(Protocol::Nmea));
+        assert_eq!(errors(&recs)[0].offset, *offset);
+    }
+    if let Some(bytes) = capture("gpsd_zed-f9p_hpg113_ubx_rtcm3.ubx") {
+        let (clean, _) = run(&bytes, 4096);
+        let Some(Rec::Rtcm3 { offset, len, .. }) = clean
+            .iter()
+            .find(|r| matches!(r, Rec::Rtcm3 { len, .. } if *len > 100))
+        else {
+            panic!()
+        };
+        let (recs, stats) = corrupt(&bytes, *offset as usize + 3 + len / 2);
+        assert_eq!(stats.demux.rtcm3_bad_crc, 1);
+        assert_eq!(stats.demux.rtcm3_frames, 14);
+        assert_eq!(stats.demux.ubx_frames, 16);
+        let e = errors(&recs)
+            .into_iter()
+            .find(|e| e.kind == FrameErrorKind::BadChecksum)
+            .unwrap();
+        assert_eq!(
+            (e.protocol, e.offset, e.len as usize),
+            (Some(Protocol::Rtcm3), *offset, len + 6)
+        );
+    }
+}
+
+#[test]
+fn wrong_payload_length_is_a_decode_error_naming_message_and_offset() {
+    use twinfuse_ubx::{DecodeError, write_ubx_frame};
+    // An M8P-style NAV-RELPOSNED version 0 (40 bytes), then a NAV-EOE.
+    let mut s = Vec::new();
+    write_ubx_frame(0x01, 0x3C, &[0u8; 40], &mut s).unwrap();
+    write_ubx_frame(0x01, 0x61, &[1, 0, 0, 0], &mut s).unwrap();
+    let (recs, stats) = run(&s, 1);
+    assert_eq!(
+        recs[0],
+        Rec::DecodeError(DecodeError::PayloadLength {
+            name: "NAV-RELPOSNED",
+            class: 0x01,
+            id: 0x3C,
+            offset: 0,
+            expected: 64,
+            got: 40,
+        })
+    );
+    assert!(matches!(recs[1], Rec::Ubx { offset: 48, .. }));
+    assert_eq!((stats.decode_errors, stats.ubx_count(0x01, 0x3C)), (1, 1));
+}
+
+#[test]
+fn longer_payload_of_a_typed_message_decodes_its_known_prefix() {
+    use twinfuse_ubx::{Message, write_ubx_frame};
+    // A NAV-EOE with 4 bytes appended by a hypothetical newer firmware.
+    let mut s = Vec::new();
+    write_ubx_frame(0x01, 0x61, &[0x10, 0x27, 0, 0, 9, 9, 9, 9], &mut s).unwrap();
+    let (recs, stats) = run(&s, 4096);
+    assert!(
+        matches!(&recs[0], Rec::Ubx { message: Message::NavEoe(e), .. } if e.itow_ms == 10_000)
+    );
+    assert_eq!(stats.decode_errors, 0);
+}

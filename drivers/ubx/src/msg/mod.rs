@@ -97,9 +97,46 @@ impl Message {
     }
 }
 
+/// Payload length of the messages typed here.
+fn typed_len(class: u8, msg: u8) -> Option<usize> {
+    Some(match (class, msg) {
+        id::NAV_PVT => NAV_PVT_LEN,
+        id::NAV_HPPOSLLH => NAV_HPPOSLLH_LEN,
+        id::NAV_TIMEGPS => NAV_TIMEGPS_LEN,
+        id::NAV_TIMEUTC => NAV_TIMEUTC_LEN,
+        id::NAV_TIMELS => NAV_TIMELS_LEN,
+        id::NAV_COV => NAV_COV_LEN,
+        id::NAV_RELPOSNED => NAV_RELPOSNED_LEN,
+        id::NAV_EOE => NAV_EOE_LEN,
+        id::TIM_TP => TIM_TP_LEN,
+        id::ACK_ACK | id::ACK_NAK => 2,
+        _ => return None,
+    })
+}
+
 /// Decodes the payload of a checked UBX frame.
+///
+/// The `ublox` crate matches exact lengths and silently returns `Unknown` otherwise, so the
+/// length of the typed messages is checked here: shorter is an error naming the message;
+/// longer is accepted and the known prefix decoded, because u-blox may append fields in
+/// later firmware.
 pub fn decode(frame: &UbxFrame<'_>) -> Result<Message, DecodeError> {
-    let packet = Proto27::match_packet(frame.class, frame.id, frame.payload).map_err(|e| {
+    let expected = typed_len(frame.class, frame.id);
+    let payload = match expected {
+        Some(n) if frame.payload.len() < n => {
+            return Err(DecodeError::PayloadLength {
+                name: ubx_name(frame.class, frame.id).unwrap_or("UBX"),
+                class: frame.class,
+                id: frame.id,
+                offset: frame.offset,
+                expected: n,
+                got: frame.payload.len(),
+            });
+        }
+        Some(n) => frame.payload.get(..n).unwrap_or_default(),
+        None => frame.payload,
+    };
+    let packet = Proto27::match_packet(frame.class, frame.id, payload).map_err(|e| {
         let name = ubx_name(frame.class, frame.id).unwrap_or("UBX");
         match e {
             ParserError::InvalidPacketLen { expect, got, .. } => DecodeError::PayloadLength {
