@@ -213,3 +213,49 @@ fn invalid_date_gives_no_epoch_until_a_week_is_known() {
     write_ubx_frame(0x01, 0x07, &p.emit(), &mut stream).unwrap();
     assert_eq!(decode_all(&stream)[0].1, None);
 }
+
+#[test]
+fn tim_tp_pulse_time_on_a_utc_time_base() {
+    // M8T log: TIM-TP on a UTC time base, so GPS time needs NAV-TIMELS currLs (18 s).
+    let Some(bytes) = capture("gpsd_neo-m8t_timing_timtp.ubx") else {
+        return;
+    };
+    let (recs, _) = run(&bytes, 4096);
+    let mut leap_seen = false;
+    let mut pending: Option<GpsTime> = None;
+    let mut checked = 0;
+    for r in &recs {
+        let Rec::Ubx { message, epoch, .. } = r else {
+            continue;
+        };
+        match message {
+            Message::NavTimeLs(m) if m.valid_curr_ls() => {
+                assert_eq!(m.curr_ls, 18);
+                leap_seen = true;
+            }
+            Message::NavTimeUtc(_) => {
+                // This receiver sends TIM-TP just before the NAV messages of the epoch the
+                // pulse follows: the pulse is that epoch's whole second + 1 s.
+                if let (Some(tp), Some(nav)) = (pending.take(), epoch) {
+                    let whole = (nav.0 + NS_PER_S / 2).div_euclid(NS_PER_S) * NS_PER_S;
+                    assert_eq!(tp.0, whole + NS_PER_S, "{tp:?} vs epoch {nav:?}");
+                    checked += 1;
+                }
+            }
+            Message::TimTp(tp) => {
+                assert!(tp.time_base_utc());
+                if !leap_seen {
+                    assert_eq!(*epoch, None, "no leap seconds known yet");
+                    continue;
+                }
+                let t = epoch.expect("pulse time");
+                let utc = i64::from(tp.week) * NS_PER_WEEK + tp.tow_ns();
+                assert_eq!(t.0, utc + 18 * NS_PER_S);
+                assert_eq!(t.0 % NS_PER_S, 0, "1 PPS on the whole second");
+                pending = Some(t);
+            }
+            _ => {}
+        }
+    }
+    assert!(checked >= 150, "{checked}");
+}
