@@ -130,6 +130,7 @@ pub struct OrganizedMerger {
     /// Per input: output column c reads input column (c + shift) mod W.
     col_shift: Vec<usize>,
     affine: Vec<Affine>,
+    isa: Isa,
 }
 
 impl OrganizedMerger {
@@ -186,6 +187,7 @@ impl OrganizedMerger {
             rows,
             col_shift,
             affine,
+            isa: Isa::detect(),
         })
     }
 
@@ -224,11 +226,7 @@ impl OrganizedMerger {
     /// Writes `set` into `out`, reusing its buffers (no allocation once `out` has this
     /// merger's shape). On error `out` is left unchanged.
     pub fn merge_into(&self, set: &SyncedSet, out: &mut FusedFrame) -> Result<(), MergeError> {
-        let reference = self.prepare(set, out)?;
-        for row in 0..self.height() {
-            self.merge_row(set, reference, row, out);
-        }
-        Ok(())
+        self.run(set, out, None).map(drop)
     }
 
     /// Checks the set, sizes `out` and writes its header; returns the reference time.
@@ -270,6 +268,7 @@ impl OrganizedMerger {
     }
 
     /// Writes output row `out_row`; `prepare` has checked the set and sized `out`.
+    #[inline(always)]
     fn merge_row(
         &self,
         set: &SyncedSet,
@@ -367,6 +366,7 @@ struct RowCtx<'a> {
     source: u8,
 }
 
+#[inline(always)]
 fn empty_row(out: &mut FusedFrame, o: std::ops::Range<usize>) {
     for v in out.float_channels_mut() {
         v[o.clone()].fill(f32::NAN);
@@ -401,6 +401,7 @@ fn is_finite_bits(v: f32) -> bool {
 /// Copies input pixels `src` to output pixels starting at `dst`, transforming XYZ into the
 /// vehicle frame. Each loop runs over equal-length slices of one lane width without
 /// branches, so that it vectorises.
+#[inline(always)]
 fn merge_span(
     ctx: &RowCtx<'_>,
     scan: &Scan,
@@ -454,6 +455,10 @@ fn merge_span(
     }
     out.source[d].fill(ctx.source);
 }
+
+#[path = "merge_fill.rs"]
+mod fused;
+use fused::Isa;
 
 #[cfg(test)]
 #[path = "merge_tests.rs"]
