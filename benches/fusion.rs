@@ -1,14 +1,13 @@
 //! Organized fusion of one 64 x 1024 frame from two synthetic OS1-32 scans (~10 % no-return
 //! pixels, scattered and in patches): merge alone, merge + paper fill, merge + edge-aware
-//! fill (fused into one pass, as the loop runs them, and as two passes), beside a memcpy of
-//! all the fused frame's channels; in wall time and thread CPU time.
+//! fill, beside a memcpy of all the fused frame's channels; in wall time and thread CPU time.
 
 use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use twinfuse::fuse::fill::{EdgeAwareFill, FillConfig, FillMethod, PaperFill};
+use twinfuse::fuse::fill::{EdgeAwareFill, PaperFill};
 use twinfuse::fuse::frame::{FusedFrame, mask};
 use twinfuse::fuse::merge::OrganizedMerger;
 use twinfuse::fuse::sync::SyncedSet;
@@ -133,30 +132,14 @@ fn bench_fusion<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     g.bench_function("merge", |b| {
         b.iter(|| merger.merge_into(black_box(&set), &mut out).expect("merge"))
     });
-    for (name, method) in [
-        ("merge_paper_fill", FillMethod::Paper),
-        ("merge_edge_aware_fill", FillMethod::EdgeAware),
-    ] {
-        let fill = FillConfig {
-            method,
-            ..FillConfig::default()
-        };
-        g.bench_function(name, |b| {
-            b.iter(|| {
-                merger
-                    .merge_fill_into(black_box(&set), &mut out, &fill)
-                    .expect("merge")
-            })
-        });
-    }
-    g.bench_function("two_pass_merge_paper_fill", |b| {
+    g.bench_function("merge_paper_fill", |b| {
         b.iter(|| {
             merger.merge_into(black_box(&set), &mut out).expect("merge");
             PaperFill.fill(&mut out).expect("fill")
         })
     });
     let edge = EdgeAwareFill::default();
-    g.bench_function("two_pass_merge_edge_aware_fill", |b| {
+    g.bench_function("merge_edge_aware_fill", |b| {
         b.iter(|| {
             merger.merge_into(black_box(&set), &mut out).expect("merge");
             edge.fill(&mut out).expect("fill")

@@ -88,7 +88,7 @@ impl FillConfig {
         }
     }
 
-    pub(super) fn rule(&self) -> Option<Rule> {
+    fn rule(&self) -> Option<Rule> {
         match self.method {
             FillMethod::None => None,
             FillMethod::Paper => Some(Rule::Paper),
@@ -130,7 +130,7 @@ enum Choice {
 
 /// Which measured neighbours a method averages.
 #[derive(Clone, Copy, Debug)]
-pub(super) enum Rule {
+enum Rule {
     Paper,
     EdgeAware { abs: f32, rel: f32 },
 }
@@ -197,35 +197,15 @@ fn check_shape(frame: &FusedFrame) -> Result<usize, FillError> {
 /// The frame's per-pixel arrays as separate slices, so their pointers and lengths stay in
 /// registers (through `&mut FusedFrame` the compiler reloads them from the struct after
 /// every store into a channel).
-pub(super) struct Channels<'a> {
+struct Channels<'a> {
     /// x, y, z, range_m, signal, reflectivity, near_ir.
-    pub(super) f: [&'a mut [f32]; 7],
-    pub(super) t: &'a mut [u32],
-    pub(super) mask: &'a mut [u8],
-    pub(super) source: &'a [u8],
+    f: [&'a mut [f32]; 7],
+    t: &'a mut [u32],
+    mask: &'a mut [u8],
+    source: &'a [u8],
 }
 
-impl<'a> Channels<'a> {
-    /// All of the frame's per-pixel arrays, as they are (the caller has checked their shape).
-    pub(super) fn of(frame: &'a mut FusedFrame) -> Self {
-        Self {
-            f: [
-                &mut frame.x,
-                &mut frame.y,
-                &mut frame.z,
-                &mut frame.range_m,
-                &mut frame.signal,
-                &mut frame.reflectivity,
-                &mut frame.near_ir,
-            ],
-            t: &mut frame.t_rel_ns,
-            mask: &mut frame.mask,
-            source: &frame.source,
-        }
-    }
-}
-
-pub(super) const RANGE: usize = 3;
+const RANGE: usize = 3;
 
 /// The single pass. Only MEASURED pixels are read as neighbours and only EMPTY ones
 /// written, so the result does not depend on the order pixels are visited in (no cascade).
@@ -306,13 +286,7 @@ fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError
 }
 
 #[inline(always)]
-pub(super) fn fill_pixel(
-    ch: &mut Channels<'_>,
-    i: usize,
-    nb: [usize; 4],
-    rule: Rule,
-    stats: &mut FillStats,
-) {
+fn fill_pixel(ch: &mut Channels<'_>, i: usize, nb: [usize; 4], rule: Rule, stats: &mut FillStats) {
     stats.candidates += 1;
     // Written out: `[T; 4]::map` here stayed an out-of-line call per pixel.
     let measured = [
@@ -351,13 +325,13 @@ pub(super) fn fill_pixel(
 /// All ones if `c`, else zero. Selections below are bit masks, not `if`s: LLVM turns an
 /// `if` around a load into a data-dependent branch, which mispredicts on hole patterns.
 #[inline(always)]
-pub(super) fn ones_if(c: bool) -> u32 {
+fn ones_if(c: bool) -> u32 {
     0u32.wrapping_sub(u32::from(c))
 }
 
 /// `v` where `mask` is all ones, +0.0 where it is zero (never multiplied: `v` may be NaN).
 #[inline(always)]
-pub(super) fn keep(v: f32, mask: u32) -> f32 {
+fn keep(v: f32, mask: u32) -> f32 {
     f32::from_bits(v.to_bits() & mask)
 }
 
@@ -367,7 +341,7 @@ const INV: [f32; 5] = [0.0, 1.0, 0.5, 1.0 / 3.0, 0.25];
 /// `ceil(2^63 / n)`: `(t * DIV[n]) >> 63 == t / n` for every `t < 2^34` (a sum of four
 /// `u32`), as the rounding error `t / (n 2^63)` stays below the gap `1 / n` to the next
 /// integer. (`n = 0` never reaches a write: a choice to fill has a neighbour.)
-pub(super) const DIV: [u64; 5] = [0, 1 << 63, 1 << 62, (1 << 63) / 3 + 1, 1 << 61];
+const DIV: [u64; 5] = [0, 1 << 63, 1 << 62, (1 << 63) / 3 + 1, 1 << 61];
 
 /// Mean over the neighbours in `bits`, all channels, every load before the first store.
 /// (Measured alternatives: channel-major batches were 20 % slower; filling each row right

@@ -226,7 +226,7 @@ impl OrganizedMerger {
     /// Writes `set` into `out`, reusing its buffers (no allocation once `out` has this
     /// merger's shape). On error `out` is left unchanged.
     pub fn merge_into(&self, set: &SyncedSet, out: &mut FusedFrame) -> Result<(), MergeError> {
-        self.run(set, out, None).map(drop)
+        self.run(set, out)
     }
 
     /// Checks the set, sizes `out` and writes its header; returns the reference time.
@@ -456,7 +456,7 @@ fn merge_span(
     out.source[d].fill(ctx.source);
 }
 
-#[path = "merge_fill.rs"]
+#[path = "merge_isa.rs"]
 mod fused;
 use fused::Isa;
 

@@ -3,7 +3,6 @@
 //! -> [`fill::FillConfig::apply`]; [`synthetic`] builds known scenes for tests and benches.
 
 pub mod fill;
-mod fill_rows;
 pub mod frame;
 pub mod merge;
 pub mod sync;

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::config::{FillChoice, FusionConfig};
-use crate::fuse::fill::{EdgeAwareFill, FillConfig, FillMethod};
+use crate::fuse::fill::{EdgeAwareFill, PaperFill};
 use crate::fuse::frame::FusedFrame;
 use crate::fuse::merge::{MergeSensor, OrganizedMerger};
 use crate::fuse::sync::{FrameSync, SyncConfig};
@@ -19,9 +19,7 @@ const RECYCLE_DEPTH: usize = 8;
 /// Time spent in each stage, summed over the run.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct StageTimes {
-    /// Merge and NaN fill: they run as one pass (`OrganizedMerger::merge_fill_into`).
     pub merge: Duration,
-    /// Always zero since the fill runs inside the merge pass; kept for the report's format.
     pub fill: Duration,
     pub frames: u64,
 }
@@ -38,6 +36,7 @@ pub struct FusionStats {
     pub measured: u64,
     pub filled: u64,
     pub merge_errors: u64,
+    pub fill_errors: u64,
 }
 
 pub struct FusionStage {
@@ -45,7 +44,9 @@ pub struct FusionStage {
     inputs: Vec<usize>,
     sync: FrameSync,
     merger: OrganizedMerger,
-    fill: FillConfig,
+    fill: FillChoice,
+    paper: PaperFill,
+    edge: EdgeAwareFill,
     seq: u64,
     /// Frames handed out earlier, reused when no sink holds them any more.
     recycled: Vec<Arc<FusedFrame>>,
@@ -83,16 +84,11 @@ impl FusionStage {
             inputs,
             sync,
             merger,
-            fill: FillConfig {
-                method: match cfg.fill {
-                    FillChoice::None => FillMethod::None,
-                    FillChoice::Paper => FillMethod::Paper,
-                    FillChoice::EdgeAware => FillMethod::EdgeAware,
-                },
-                edge_aware: EdgeAwareFill {
-                    max_range_diff_m: cfg.edge_max_range_diff_m,
-                    relative: cfg.edge_relative,
-                },
+            fill: cfg.fill,
+            paper: PaperFill,
+            edge: EdgeAwareFill {
+                max_range_diff_m: cfg.edge_max_range_diff_m,
+                relative: cfg.edge_relative,
             },
             seq: 0,
             recycled: Vec::new(),
@@ -135,16 +131,22 @@ impl FusionStage {
                 continue;
             };
             let t0 = Instant::now();
-            // Works on recycled frames as on new ones: every pixel is written each time.
-            if self
-                .merger
-                .merge_fill_into(&set, frame, &self.fill)
-                .is_err()
-            {
+            if self.merger.merge_into(&set, frame).is_err() {
                 self.stats.merge_errors += 1;
                 continue;
             }
-            self.times.merge += t0.elapsed();
+            let t1 = Instant::now();
+            let filled = match self.fill {
+                FillChoice::None => Ok(()),
+                FillChoice::Paper => self.paper.fill(frame).map(drop),
+                FillChoice::EdgeAware => self.edge.fill(frame).map(drop),
+            };
+            if filled.is_err() {
+                self.stats.fill_errors += 1;
+            }
+            let t2 = Instant::now();
+            self.times.merge += t1 - t0;
+            self.times.fill += t2 - t1;
             self.times.frames += 1;
             frame.seq = self.seq;
             self.seq += 1;
