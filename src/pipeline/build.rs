@@ -9,6 +9,7 @@ use twinfuse_ouster::{PacketFormat, SensorInfo};
 use crate::config::{Config, PtpTimescale, SensorConfig, SinkFormat, SinkInput};
 use crate::fuse::merge::{MergeSensor, destagger_azimuth_offset_deg};
 use crate::ingest::{OusterConfigRequest, OusterHttp};
+use crate::time::HostClock;
 use crate::sink::{DirectorySink, DropPolicy, PngOptions, SinkFormats, SinkWorker};
 
 use super::fusion_stage::FusionStage;
@@ -127,7 +128,8 @@ fn fetch_over_http(s: &SensorConfig, host: &str) -> Result<SensorInfo, BuildErro
 
 /// The router, the sources and the fusion stage; sinks are added by [`add_sinks`].
 pub fn build_processor(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor, BuildError> {
-    let host_sigma_ns = (cfg.daemon.host_clock_sigma_ms * 1e6) as i64;
+    // Replay cannot know the capture host's clock; live replaces this with the probe's.
+    let host = HostClock::configured((cfg.daemon.host_clock_sigma_ms * 1e6) as i64);
     let mut sources = Vec::with_capacity(setups.len());
     let mut routes = Vec::with_capacity(setups.len());
     for (i, (s, setup)) in cfg.sensors.iter().zip(setups).enumerate() {
@@ -151,7 +153,7 @@ pub fn build_processor(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor
             &s.name,
             info,
             utc,
-            host_sigma_ns,
+            host.clone(),
         )?);
     }
     let fusion = match &cfg.fusion {

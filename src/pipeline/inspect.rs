@@ -103,6 +103,17 @@ pub struct ClockSection {
     pub offset_ns: Option<f64>,
     pub skew_ppm: Option<f64>,
     pub sigma_ns: Option<f64>,
+    /// The same fit for every timebase (for PTP: how the host clock sits against PTP).
+    pub host_offset_ns: Option<f64>,
+    pub host_skew_ppm: Option<f64>,
+    pub host_fit_sigma_ns: Option<f64>,
+    /// What disciplines the host clock and its one sigma.
+    pub host_sync: String,
+    pub host_sigma_ns: i64,
+    /// Clock faults: confirmed steps, episodes outside the envelope, PTP locks lost.
+    pub steps: u64,
+    pub suspects: u64,
+    pub sync_losses: u64,
 }
 
 /// Builds a config for `inspect`: one Ouster sensor per metadata file.
@@ -250,9 +261,17 @@ pub fn inspect(
                     .collect(),
                 clock: ClockSection {
                     source: r.clock_source,
-                    offset_ns: r.clock_fit.map(|f| f.offset_ns),
+                    offset_ns: r.clock_fit.map(|f| f.offset_ns()),
                     skew_ppm: r.clock_fit.map(|f| f.skew * 1e6),
-                    sigma_ns: r.clock_fit.map(|f| f.sigma_ns),
+                    sigma_ns: r.clock_fit.map(|f| f.sigma_at(f.anchor_sensor_ns)),
+                    host_offset_ns: r.host_fit.map(|f| f.offset_ns()),
+                    host_skew_ppm: r.host_fit.map(|f| f.skew * 1e6),
+                    host_fit_sigma_ns: r.host_fit.map(|f| f.sigma_at(f.anchor_sensor_ns)),
+                    host_sync: r.host_clock.sync.as_str().to_owned(),
+                    host_sigma_ns: r.host_clock.sigma_ns,
+                    steps: r.clock_faults.steps,
+                    suspects: r.clock_faults.suspects,
+                    sync_losses: r.clock_faults.sync_losses,
                 },
             }
         })

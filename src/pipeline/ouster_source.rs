@@ -8,7 +8,7 @@ use twinfuse_ouster::{
 };
 
 use crate::scan::{Scan, SensorId};
-use crate::time::{SensorClock, SensorTimebase, Stamp, Timestamp};
+use crate::time::{HostClock, SensorClock, SensorTimebase, Stamp, Timestamp};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
@@ -64,7 +64,7 @@ impl OusterSource {
         name: &str,
         info: SensorInfo,
         ptp_utc: bool,
-        host_sigma_ns: i64,
+        host: HostClock,
     ) -> Result<Self, SourceError> {
         let err = |message: String| SourceError::Format {
             sensor: name.to_owned(),
@@ -85,7 +85,7 @@ impl OusterSource {
             format,
             assembler,
             lut,
-            clock: SensorClock::new(timebase, host_sigma_ns),
+            clock: SensorClock::new(timebase, host),
             sx: vec![0.0; n],
             sy: vec![0.0; n],
             sz: vec![0.0; n],
@@ -108,6 +108,11 @@ impl OusterSource {
 
     pub fn clock(&self) -> &SensorClock {
         &self.clock
+    }
+
+    /// The host clock's newest state (live: from the periodic probe).
+    pub fn set_host_clock(&mut self, host: HostClock) {
+        self.clock.set_host(host);
     }
 
     pub fn stats(&self) -> &SourceStats {

@@ -35,6 +35,8 @@ pub struct ScanSummary {
     pub stamp_tai_ns: i64,
     pub stamp_sigma_ns: i64,
     pub clock_source: crate::time::ClockSource,
+    /// Clock faults that touched the stamp (see `time::ClockFlags`), as names.
+    pub clock_flags: crate::time::ClockFlags,
 }
 
 /// An observer the caller attaches to a point of the flow (tests, inspect, the demo).
@@ -56,7 +58,12 @@ pub struct SensorReport {
     pub stats: SourceStats,
     pub assembler: twinfuse_ouster::AssemblerStats,
     pub clock_source: String,
+    /// The fit the stamps were mapped with (`None` while PTP maps directly).
     pub clock_fit: Option<crate::time::ClockFit>,
+    /// Host receive time against sensor time, also for PTP sensors (monitor).
+    pub host_fit: Option<crate::time::ClockFit>,
+    pub clock_faults: crate::time::ClockFaultCounts,
+    pub host_clock: crate::time::HostClock,
 }
 
 /// Everything the loop counted, for the end-of-run summary.
@@ -128,6 +135,13 @@ impl Processor {
     /// Called with every scan as it leaves frame assembly (tests, tools).
     pub fn on_scan(&mut self, f: impl FnMut(&Scan) + Send + 'static) {
         self.on_scan = Some(Box::new(f));
+    }
+
+    /// The host clock's newest state, for every sensor's clock model.
+    pub fn set_host_clock(&mut self, host: &crate::time::HostClock) {
+        for s in &mut self.sources {
+            s.set_host_clock(host.clone());
+        }
     }
 
     pub fn sources(&self) -> &[OusterSource] {
@@ -226,7 +240,10 @@ impl Processor {
                     stats: s.stats().clone(),
                     assembler: s.assembler().stats(),
                     clock_source: s.clock().describe().to_owned(),
-                    clock_fit: s.clock().estimator().fit(),
+                    clock_fit: s.clock().mapping_fit(),
+                    host_fit: s.clock().host_fit(),
+                    clock_faults: s.clock().faults(),
+                    host_clock: s.clock().host().clone(),
                 })
                 .collect(),
             scan_log: self.scan_log.take().unwrap_or_default(),
@@ -302,5 +319,6 @@ fn summarise(src: &OusterSource, scan: &Scan) -> ScanSummary {
         stamp_tai_ns: scan.stamp.t.ns(),
         stamp_sigma_ns: scan.stamp.sigma_ns,
         clock_source: scan.stamp.source,
+        clock_flags: scan.stamp.flags,
     }
 }

@@ -1,15 +1,19 @@
 //! The common timebase: every sample in the daemon carries a [`Stamp`] on TAI
-//! nanoseconds with an uncertainty and the clock source it was derived from.
-//! UTC exists only at the edges (display, export).
+//! nanoseconds with an uncertainty, the clock source it was derived from and the clock
+//! faults that touched it. UTC and GPS time exist only at the edges (display, export, GNSS).
+//!
+//! Layers: the timebase ([`leap`], [`civil`], [`gps`]); the host clock's discipline state
+//! ([`host`], whose `probe` is the only I/O here); per-sensor models fed with plain numbers
+//! ([`SensorClock`] over the [`EnvelopeEstimator`] and [`StepDetector`], [`PpsClock`]).
 
 use std::fmt;
 
-/// Nanoseconds on the TAI timescale (since 1970-01-01T00:00:00 TAI).
+/// Nanoseconds on the TAI timescale (since 1970-01-01T00:00:00 TAI, the PTP epoch).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Timestamp(pub i64);
 
 impl Timestamp {
-    /// TAI - UTC since 2017-01-01; used until a receiver reports a newer value.
+    /// TAI - UTC since 2017-01-01, the newest entry of the built-in leap-second table.
     pub const TAI_MINUS_UTC_NS: i64 = 37_000_000_000;
 
     pub const fn from_ns(ns: i64) -> Self {
@@ -18,12 +22,14 @@ impl Timestamp {
     pub const fn ns(self) -> i64 {
         self.0
     }
-    /// A host `CLOCK_REALTIME` reading (UTC nanoseconds since the Unix epoch) on TAI.
-    pub const fn from_unix_utc_ns(ns: i64) -> Self {
-        Self(ns + Self::TAI_MINUS_UTC_NS)
+    /// A host `CLOCK_REALTIME` reading (POSIX UTC nanoseconds) on TAI, through the built-in
+    /// leap-second table, so a capture from before 2017 lands on the right second.
+    pub fn from_unix_utc_ns(ns: i64) -> Self {
+        leap::LeapTable::builtin().tai_from_unix_ns(ns)
     }
-    pub const fn to_unix_utc_ns(self) -> i64 {
-        self.0 - Self::TAI_MINUS_UTC_NS
+    /// POSIX UTC nanoseconds (23:59:60 reads as a repeated 23:59:59, as the kernel does).
+    pub fn to_unix_utc_ns(self) -> i64 {
+        leap::LeapTable::builtin().unix_ns_from_tai(self)
     }
     pub const fn saturating_add_ns(self, d: i64) -> Self {
         Self(self.0.saturating_add(d))
@@ -58,26 +64,49 @@ pub enum ClockSource {
     FreeRunning,
 }
 
-/// A time with its one-sigma uncertainty and its source.
+/// A time with its one-sigma uncertainty, its source and the clock faults that touched it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Stamp {
     pub t: Timestamp,
     pub sigma_ns: i64,
     pub source: ClockSource,
+    pub flags: ClockFlags,
 }
 
 impl Stamp {
+    /// A stamp no fault touched.
     pub const fn new(t: Timestamp, sigma_ns: i64, source: ClockSource) -> Self {
         Self {
             t,
             sigma_ns,
             source,
+            flags: ClockFlags::empty(),
         }
+    }
+
+    pub const fn with_flags(mut self, flags: ClockFlags) -> Self {
+        self.flags = flags;
+        self
     }
 }
 
+pub mod civil;
 mod envelope;
+mod faults;
+mod flags;
+pub mod gps;
+pub mod host;
+pub mod leap;
+mod pairs;
+mod pps;
 mod sensor_clock;
 
+pub use civil::UtcDateTime;
 pub use envelope::{ClockFit, EnvelopeEstimator};
-pub use sensor_clock::{SensorClock, SensorTimebase};
+pub use faults::{FaultEvent, StepDetector};
+pub use flags::ClockFlags;
+pub use host::{HostClock, HostSync};
+pub use leap::{LeapError, LeapTable, LeapUpdate, ReceiverLeapInfo};
+pub use pairs::{PairCheck, check_pairs};
+pub use pps::{PpsClock, PpsError};
+pub use sensor_clock::{ClockFaultCounts, SensorClock, SensorTimebase};
