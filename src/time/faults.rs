@@ -9,6 +9,9 @@ const BELOW_CONFIRM: u32 = 3;
 const ABOVE_CONFIRM_NS: i64 = 1_000_000_000;
 /// ... and at least this many pairs.
 const ABOVE_CONFIRM_PAIRS: u32 = 3;
+/// Pairs above the floor become a suspicion (flagged) only after this much host time: a
+/// single late packet or a short burst is queueing, not a clock fault.
+const ABOVE_SUSPECT_NS: i64 = 100_000_000;
 
 /// What one pair says about the clock.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -27,6 +30,7 @@ pub struct StepDetector {
     below: u32,
     above: u32,
     above_since_host_ns: Option<i64>,
+    last_host_ns: i64,
     /// Lowest-delay pair since the suspicion began.
     seed: Option<(i64, i64)>,
 }
@@ -40,8 +44,12 @@ impl StepDetector {
         *self = Self::default();
     }
 
+    /// Pairs are below the floor, or have stayed above it long enough to doubt the clock.
     pub fn is_suspect(&self) -> bool {
-        self.seed.is_some()
+        self.below > 0
+            || self
+                .above_since_host_ns
+                .is_some_and(|t0| self.last_host_ns.wrapping_sub(t0) >= ABOVE_SUSPECT_NS)
     }
 
     /// `residual_ns`: the pair's delay minus the fit's floor there; `threshold_ns`: how far
@@ -53,6 +61,7 @@ impl StepDetector {
         residual_ns: f64,
         threshold_ns: f64,
     ) -> FaultEvent {
+        self.last_host_ns = host_ns;
         let below = residual_ns < -threshold_ns;
         let above = residual_ns > threshold_ns;
         if !below && !above {
@@ -112,6 +121,8 @@ mod tests {
             }
         );
         assert!(!d.is_suspect());
+        assert_eq!(d.check(4, 40, -60.0, 10.0), FaultEvent::Suspect);
+        assert!(d.is_suspect());
     }
 
     #[test]
@@ -129,6 +140,7 @@ mod tests {
         for k in 0..=9 {
             let t = k * 100 * ms;
             assert_eq!(d.check(t, t + 5 * ms, 5e6, 1e6), FaultEvent::Suspect, "{k}");
+            assert_eq!(d.is_suspect(), k >= 1, "{k}");
         }
         // A burst drained: one pair back at the floor clears the suspicion.
         assert_eq!(d.check(1000 * ms, 1000 * ms, 0.0, 1e6), FaultEvent::Normal);

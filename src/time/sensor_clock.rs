@@ -166,12 +166,16 @@ impl SensorClock {
             match self.detector.check(s, h, residual, threshold) {
                 FaultEvent::Normal => self.estimator.push(s, h),
                 FaultEvent::Suspect => {
-                    if !was_suspect {
+                    if !was_suspect && self.detector.is_suspect() {
                         self.faults.suspects += 1;
                     }
                 }
                 FaultEvent::Step { sensor_ns, host_ns } => {
-                    self.restart(sensor_ns, host_ns, true);
+                    // While the model is young, pairs below its floor are the first
+                    // unqueued packets after a queued start as often as a step: start
+                    // again without calling it a fault (its stamps say converging).
+                    let fault = fit.skew_fitted || residual > 0.0;
+                    self.restart(sensor_ns, host_ns, fault);
                     if sensor_ns != s {
                         self.estimator.push(s, h);
                     }
