@@ -73,6 +73,12 @@ fn frames(report: &Value, sensor: usize) -> &Vec<Value> {
     report["sensors"][sensor]["frames"].as_array().unwrap()
 }
 
+fn i64_at(v: &Value, key: &str) -> i64 {
+    v[key]
+        .as_i64()
+        .unwrap_or_else(|| panic!("`{key}` is not an i64 in {v}"))
+}
+
 fn u64_at(v: &Value, key: &str) -> u64 {
     v[key]
         .as_u64()
@@ -403,6 +409,13 @@ fn check_one_bad_crc(dir: &Path, clean_pcap: &Path, metas: &[PathBuf], sensor: u
             (b_scan.sensor, b_scan.frame_id)
         );
         if usize::from(b_scan.sensor) != sensor || b_scan.frame_id != frame_id {
+            // The clock model saw one pair fewer: its sigma may move by a hair (it counts
+            // the pairs behind each minimum), nothing else.
+            let (mut c, mut b) = (c.clone(), b.clone());
+            let (cs, bs) = (i64_at(&c, "stamp_sigma_ns"), i64_at(&b, "stamp_sigma_ns"));
+            assert!((cs - bs).abs() * 1000 <= cs, "sigma {cs} vs {bs}");
+            c["stamp_sigma_ns"] = Value::Null;
+            b["stamp_sigma_ns"] = Value::Null;
             assert_eq!(c, b, "frames without the bad packet are unchanged");
             assert_eq!(c_scan.range_mm, b_scan.range_mm);
             continue;

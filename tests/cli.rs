@@ -57,6 +57,10 @@ enum Ty {
     NumOrNull,
     /// `"ptp" | "gnss" | "pps" | "host" | "free_running"`.
     ClockSource,
+    /// One of the clock fault flags' names.
+    ClockFlag,
+    /// `"ptp" | "pps" | "ntp" | "unsynchronised" | "configured"`.
+    HostSync,
     /// `{"<bytes>": count}`.
     Sizes,
     Obj(&'static [(&'static str, Ty)]),
@@ -64,6 +68,8 @@ enum Ty {
 }
 
 const CLOCK_SOURCES: [&str; 5] = ["ptp", "gnss", "pps", "host", "free_running"];
+const CLOCK_FLAGS: [&str; 5] = ["step", "suspect", "converging", "sync_lost", "host_unsync"];
+const HOST_SYNCS: [&str; 5] = ["ptp", "pps", "ntp", "unsynchronised", "configured"];
 
 const ERROR: &[(&str, Ty)] = &[("file", Ty::Str), ("offset", Ty::U64), ("message", Ty::Str)];
 
@@ -108,6 +114,7 @@ const FRAME: &[(&str, Ty)] = &[
     ("stamp_tai_ns", Ty::I64),
     ("stamp_sigma_ns", Ty::I64),
     ("clock_source", Ty::ClockSource),
+    ("clock_flags", Ty::Arr(&Ty::ClockFlag)),
 ];
 
 const CLOCK: &[(&str, Ty)] = &[
@@ -115,6 +122,14 @@ const CLOCK: &[(&str, Ty)] = &[
     ("offset_ns", Ty::NumOrNull),
     ("skew_ppm", Ty::NumOrNull),
     ("sigma_ns", Ty::NumOrNull),
+    ("host_offset_ns", Ty::NumOrNull),
+    ("host_skew_ppm", Ty::NumOrNull),
+    ("host_fit_sigma_ns", Ty::NumOrNull),
+    ("host_sync", Ty::HostSync),
+    ("host_sigma_ns", Ty::I64),
+    ("steps", Ty::U64),
+    ("suspects", Ty::U64),
+    ("sync_losses", Ty::U64),
 ];
 
 const SENSOR: &[(&str, Ty)] = &[
@@ -171,6 +186,8 @@ fn check_type(v: &Value, ty: Ty, path: &str) {
         Ty::I64 => v.is_i64(),
         Ty::NumOrNull => v.is_number() || v.is_null(),
         Ty::ClockSource => v.as_str().is_some_and(|s| CLOCK_SOURCES.contains(&s)),
+        Ty::ClockFlag => v.as_str().is_some_and(|s| CLOCK_FLAGS.contains(&s)),
+        Ty::HostSync => v.as_str().is_some_and(|s| HOST_SYNCS.contains(&s)),
         Ty::Sizes => v.as_object().is_some_and(|m| {
             m.iter()
                 .all(|(k, n)| k.parse::<usize>().is_ok() && n.is_u64())
@@ -406,6 +423,13 @@ fn check_frames(
             "{id}"
         );
         assert_eq!(f["clock_source"], if ptp { "ptp" } else { "free_running" });
+        // 0.3 s of free-running clock: offset only, its stamps say so; PTP: no fault.
+        let flags = if ptp {
+            serde_json::json!([])
+        } else {
+            serde_json::json!(["converging"])
+        };
+        assert_eq!(f["clock_flags"], flags, "{id}");
         let (first, last) = (u64_at(f, "first_column_ts"), u64_at(f, "last_column_ts"));
         assert!(
             first < last && last - first < period_ns,
@@ -438,6 +462,11 @@ fn check_frames(
 
 fn check_clock(clock: &Value, t: &twinfuse_sim::truth::SensorTruth, truth: &Truth) {
     let ptp = serde_json::to_value(t.clock.mode).unwrap() == "TIME_FROM_PTP_1588";
+    // Replay: the capture host's clock is not measured, the configured sigma (100 ms).
+    assert_eq!(clock["host_sync"], "configured");
+    assert_eq!(clock["host_sigma_ns"], 100_000_000);
+    assert_eq!(clock["steps"], 0);
+    assert!(clock["host_offset_ns"].is_number());
     if ptp {
         assert_eq!(clock["source"], "PTP (grandmaster on TAI)");
         assert!(clock["offset_ns"].is_null() && clock["skew_ppm"].is_null());

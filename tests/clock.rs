@@ -121,12 +121,19 @@ fn estimator_accuracy_and_honest_sigma_on_simulated_streams() {
             fit.skew * 1e6,
             fit.sigma_ns * 1e-3
         );
-        assert!(share >= 0.99, "seed {seed} {q:?}: only {share} within 3 sigma");
+        assert!(
+            share >= 0.99,
+            "seed {seed} {q:?}: only {share} within 3 sigma"
+        );
         assert!(
             worst_after_10s < 50_000,
             "seed {seed} {q:?}: worst error {worst_after_10s} ns after 10 s"
         );
-        assert!((fit.skew + skew).abs() < 3e-6, "seed {seed}: skew {}", fit.skew);
+        assert!(
+            (fit.skew + skew).abs() < 3e-6,
+            "seed {seed}: skew {}",
+            fit.skew
+        );
         assert_eq!(clock.faults().steps, 0);
     }
 }
@@ -206,11 +213,14 @@ fn steps_are_detected_flagged_and_reconverge() {
             }
             let st = feed(&mut clock, sensor, host);
             if k < at {
-                assert!(st.flags.is_empty() || k < 640 * 3, "{fault:?}: {k} {:?}", st.flags);
+                assert!(
+                    st.flags.is_empty() || k < 640 * 3,
+                    "{fault:?}: {k} {:?}",
+                    st.flags
+                );
             } else if k < at + 640 * 2 {
-                flagged_near_step += u64::from(st.flags.intersects(
-                    ClockFlags::STEP | ClockFlags::SUSPECT,
-                ));
+                flagged_near_step +=
+                    u64::from(st.flags.intersects(ClockFlags::STEP | ClockFlags::SUSPECT));
             }
             if k >= at + 640 * 12 {
                 worst_late = worst_late.max((st.t.ns() - target).abs());
@@ -220,8 +230,14 @@ fn steps_are_detected_flagged_and_reconverge() {
             assert_no_silent_jump(&mut prev, &st, physical, k);
         }
         assert_eq!(clock.faults().steps, 1, "{fault:?}");
-        assert!(flagged_near_step > 0, "{fault:?}: nothing flagged around the step");
-        assert!(worst_late < 50_000, "{fault:?}: {worst_late} ns 12 s after the step");
+        assert!(
+            flagged_near_step > 0,
+            "{fault:?}: nothing flagged around the step"
+        );
+        assert!(
+            worst_late < 50_000,
+            "{fault:?}: {worst_late} ns 12 s after the step"
+        );
     }
 }
 
@@ -274,7 +290,10 @@ fn ptp_step_and_lost_master() {
     }
     assert!(step_flagged, "PTP step not flagged");
     let lost = lost_flagged_at.expect("lost master never flagged");
-    println!("lost master flagged {:.1} s after it happened", (lost - lost_at) as f64 / 640.0);
+    println!(
+        "lost master flagged {:.1} s after it happened",
+        (lost - lost_at) as f64 / 640.0
+    );
     assert!(lost - lost_at < 640 * 30);
     assert!(clock.describe().contains("lost its master"));
 }
@@ -328,12 +347,48 @@ fn leap_second_crossing_2016() {
 #[test]
 fn pair_check_on_a_stream() {
     let mut stream = Stream::new(31, 12e-6, Queueing::Heavy);
-    let pairs: Vec<(i64, i64)> = (0..640 * 20).map(|k| {
-        let (s, h, _) = stream.packet(k);
-        (s, h)
-    }).collect();
+    let pairs: Vec<(i64, i64)> = (0..640 * 20)
+        .map(|k| {
+            let (s, h, _) = stream.packet(k);
+            (s, h)
+        })
+        .collect();
     let c = twinfuse::time::check_pairs(&pairs).unwrap();
     assert_eq!(c.steps, 0);
     assert!((c.skew_ppm - -12.0).abs() < 1.0, "{}", c.skew_ppm);
 }
 
+/// A fused frame reports each input's stamp whole: time, sigma, source and fault flags.
+#[test]
+fn fused_frames_carry_their_inputs_stamps() {
+    use twinfuse::fuse::merge::OrganizedMerger;
+    use twinfuse::fuse::sync::SyncedSet;
+    use twinfuse::fuse::synthetic::{Scene, dual_os1_32};
+    let sensors = dual_os1_32(0.3);
+    let stamps = [
+        Stamp::new(Timestamp::from_ns(HOST_EPOCH_NS), 50_000, ClockSource::Ptp),
+        Stamp::new(
+            Timestamp::from_ns(HOST_EPOCH_NS + 2_000_000),
+            1_200_000,
+            ClockSource::FreeRunning,
+        )
+        .with_flags(ClockFlags::CONVERGING | ClockFlags::HOST_UNSYNC),
+    ];
+    let scene = Scene::street();
+    let scans = sensors
+        .iter()
+        .zip(stamps)
+        .map(|(s, st)| Some(scene.render(s, 1, st, 50_000_000, None)))
+        .collect();
+    let set = SyncedSet {
+        seq: 1,
+        pair_error_ns: 2_000_000,
+        reference: stamps[0].t,
+        scans,
+    };
+    let merger = OrganizedMerger::new(sensors.to_vec()).unwrap();
+    let mut out = merger.new_frame();
+    merger.merge_into(&set, &mut out).unwrap();
+    let got: Vec<Option<Stamp>> = out.inputs.iter().map(|i| i.stamp).collect();
+    assert_eq!(got, stamps.map(Some));
+}

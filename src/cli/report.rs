@@ -81,22 +81,38 @@ pub fn inspect_text(r: &InspectReport) -> String {
             se.restarts,
             se.frame_id_wraps
         );
+        let c = &se.clock;
         let _ = writeln!(
             s,
             "  clock: {}{}",
-            se.clock.source,
-            match (se.clock.offset_ns, se.clock.skew_ppm, se.clock.sigma_ns) {
+            c.source,
+            match (c.offset_ns, c.skew_ppm, c.sigma_ns) {
                 (Some(o), Some(k), Some(g)) => format!(
                     ", host - sensor offset {:.6} s, skew {k:.2} ppm, sigma {:.1} us",
                     o * 1e-9,
                     g * 1e-3
                 ),
-                _ => String::new(),
+                _ => match (c.host_offset_ns, c.host_skew_ppm) {
+                    (Some(o), Some(k)) => format!(
+                        "; host receive - sensor time {:.6} s, skew {k:.2} ppm (monitor)",
+                        o * 1e-9
+                    ),
+                    _ => String::new(),
+                },
             }
         );
         let _ = writeln!(
             s,
-            "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20} {:>5} {:>7} {:>4}",
+            "  host clock: {}, sigma {:.3} ms; clock faults: steps {}, suspect {}, sync losses {}",
+            c.host_sync,
+            c.host_sigma_ns as f64 * 1e-6,
+            c.steps,
+            c.suspects,
+            c.sync_losses
+        );
+        let _ = writeln!(
+            s,
+            "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20} {:>5} {:>7} {:>4} {:>22} {:>10}  clock",
             "frame_id",
             "cols",
             "missing",
@@ -106,13 +122,15 @@ pub fn inspect_text(r: &InspectReport) -> String {
             "last_col_ts",
             "alert",
             "thermal",
-            "shot"
+            "shot",
+            "stamp_tai",
+            "sigma_us"
         );
         for f in &se.frames {
             let t = &f.telemetry;
             let _ = writeln!(
                 s,
-                "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20} {:>#5x} {:>4}/{:<2} {:>4}",
+                "  {:>10} {:>6} {:>7} {:>14} {:>9} {:>20} {:>20} {:>#5x} {:>4}/{:<2} {:>4} {:>22} {:>10.1}  {}",
                 f.frame_id,
                 f.valid_columns,
                 f.missing_packets,
@@ -123,7 +141,10 @@ pub fn inspect_text(r: &InspectReport) -> String {
                 t.alert_flags,
                 t.thermal_shutdown,
                 t.countdown_thermal_shutdown,
-                t.shot_limiting
+                t.shot_limiting,
+                twinfuse::time::Timestamp::from_ns(f.stamp_tai_ns).to_string(),
+                f.stamp_sigma_ns as f64 * 1e-3,
+                clock_words(f.clock_source, f.clock_flags)
             );
         }
     }
@@ -131,6 +152,19 @@ pub fn inspect_text(r: &InspectReport) -> String {
         let _ = writeln!(s, "datagrams no sensor claimed: {}", r.unrouted_datagrams);
     }
     s
+}
+
+/// "ptp", "free_running+converging", ... for the frame table.
+fn clock_words(source: twinfuse::time::ClockSource, flags: twinfuse::time::ClockFlags) -> String {
+    let mut w = serde_json::to_value(source)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_owned))
+        .unwrap_or_default();
+    for f in flags.names() {
+        w.push('+');
+        w.push_str(f);
+    }
+    w
 }
 
 fn ms(d: Duration, n: u64) -> f64 {

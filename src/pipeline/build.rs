@@ -9,8 +9,8 @@ use twinfuse_ouster::{PacketFormat, SensorInfo};
 use crate::config::{Config, PtpTimescale, SensorConfig, SinkFormat, SinkInput};
 use crate::fuse::merge::{MergeSensor, destagger_azimuth_offset_deg};
 use crate::ingest::{OusterConfigRequest, OusterHttp};
-use crate::time::HostClock;
 use crate::sink::{DirectorySink, DropPolicy, PngOptions, SinkFormats, SinkWorker};
+use crate::time::HostClock;
 
 use super::fusion_stage::FusionStage;
 use super::ouster_source::OusterSource;

@@ -3,8 +3,8 @@
 //! [`Processor`] as replay, and ticks on the wall clock (host time on TAI).
 
 use std::net::{IpAddr, SocketAddr};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -15,7 +15,14 @@ use crate::ingest::{
     Datagram, DatagramOrigin, QueueSink, UdpCounters, UdpError, UdpReceiver, UdpStats,
     UdpStreamConfig,
 };
-use crate::time::Timestamp;
+use crate::time::host::probe;
+use crate::time::{HostClock, Timestamp};
+
+/// How often the host clock's discipline state is read again.
+const HOST_PROBE_INTERVAL: Duration = Duration::from_secs(10);
+
+/// The newest host clock state, handed from the probe thread to the processing loop.
+type HostSlot = Arc<Mutex<Option<HostClock>>>;
 
 use super::build::{BuildError, SensorSetup, add_sinks, build_processor};
 use super::processor::{Processor, ProcessorSummary};
@@ -51,6 +58,7 @@ struct Stream {
 pub struct LiveHandle {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<ProcessorSummary>>,
+    host_probe: Option<JoinHandle<()>>,
     runtime: Option<tokio::runtime::Runtime>,
     streams: Vec<(SocketAddr, QueueSink, Arc<UdpStats>)>,
     /// Per configured sensor: (lidar, IMU) local addresses actually bound.
@@ -171,14 +179,23 @@ pub fn start_live_with(
     let period = Duration::from_secs_f64(1.0 / cfg.daemon.rate_hz);
     let queues: Vec<(SocketAddr, Arc<ArrayQueue<Datagram>>)> =
         streams.iter().map(|s| (s.local, s.queue.clone())).collect();
+    let host_slot: HostSlot = Arc::new(Mutex::new(None));
+    let unsync_sigma_ns = (cfg.daemon.host_clock_sigma_ms * 1e6) as i64;
+    let (probe_stop, probe_slot) = (stop.clone(), host_slot.clone());
+    // Reading chronyc/pmc takes process spawns: never on the processing thread.
+    let host_probe = std::thread::Builder::new()
+        .name("twinfuse-hostclock".into())
+        .spawn(move || host_probe_loop(unsync_sigma_ns, &probe_slot, &probe_stop))
+        .map_err(LiveError::Thread)?;
     let thread_stop = stop.clone();
     let thread = std::thread::Builder::new()
         .name("twinfuse-loop".into())
-        .spawn(move || processing_loop(processor, &queues, period, &thread_stop))
+        .spawn(move || processing_loop(processor, &queues, &host_slot, period, &thread_stop))
         .map_err(LiveError::Thread)?;
     Ok(LiveHandle {
         stop,
         thread: Some(thread),
+        host_probe: Some(host_probe),
         runtime: Some(runtime),
         sensor_addrs: setups.iter().map(|s| (s.lidar_bind, s.imu_bind)).collect(),
         streams: streams
@@ -188,9 +205,33 @@ pub fn start_live_with(
     })
 }
 
+fn host_probe_loop(unsync_sigma_ns: i64, slot: &Mutex<Option<HostClock>>, stop: &AtomicBool) {
+    let mut last: Option<HostClock> = None;
+    while !stop.load(Ordering::Relaxed) {
+        let h = probe::probe(unsync_sigma_ns);
+        if last.as_ref().map(|l| (l.sync, l.sigma_ns)) != Some((h.sync, h.sigma_ns)) {
+            tracing::info!(
+                sync = h.sync.as_str(),
+                sigma_ns = h.sigma_ns,
+                basis = %h.basis,
+                "host clock"
+            );
+        }
+        if let Ok(mut s) = slot.lock() {
+            *s = Some(h.clone());
+        }
+        last = Some(h);
+        let t0 = Instant::now();
+        while t0.elapsed() < HOST_PROBE_INTERVAL && !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
 fn processing_loop(
     mut p: Processor,
     queues: &[(SocketAddr, Arc<ArrayQueue<Datagram>>)],
+    host: &Mutex<Option<HostClock>>,
     period: Duration,
     stop: &AtomicBool,
 ) -> ProcessorSummary {
@@ -206,6 +247,11 @@ fn processing_loop(
         }
         // A loop that fell behind catches up once instead of ticking in a burst.
         next = (next + period).max(Instant::now());
+        if let Ok(mut slot) = host.try_lock()
+            && let Some(h) = slot.take()
+        {
+            p.set_host_clock(&h);
+        }
         for ((_, q), origin) in queues.iter().zip(&origins) {
             while let Some(d) = q.pop() {
                 p.handle(&d, origin);
@@ -230,6 +276,9 @@ impl LiveHandle {
             .take()
             .and_then(|t| t.join().ok())
             .unwrap_or_default();
+        if let Some(t) = self.host_probe.take() {
+            let _ = t.join();
+        }
         if let Some(rt) = self.runtime.take() {
             rt.shutdown_timeout(Duration::from_millis(200));
         }

@@ -222,11 +222,19 @@ impl EnvelopeEstimator {
     /// The lower hull edge that spans the centroid: the line under all minima that
     /// minimises the summed distance to them. Returns a point on it (relative to the
     /// anchor and base) and its slope.
-    fn lower_hull_line(&mut self, centroid: f64, anchor: i64, base: i64) -> Option<(f64, f64, f64)> {
+    fn lower_hull_line(
+        &mut self,
+        centroid: f64,
+        anchor: i64,
+        base: i64,
+    ) -> Option<(f64, f64, f64)> {
         let hull = &mut self.hull;
         hull.clear();
         for b in &self.buckets {
-            let p = (b.sensor_ns.wrapping_sub(anchor), b.delay_ns.wrapping_sub(base));
+            let p = (
+                b.sensor_ns.wrapping_sub(anchor),
+                b.delay_ns.wrapping_sub(base),
+            );
             while hull.len() >= 2 {
                 let (a, m) = (hull[hull.len() - 2], hull[hull.len() - 1]);
                 let cross = (m.0 - a.0) as f64 * (p.1 - a.1) as f64
@@ -239,10 +247,12 @@ impl EnvelopeEstimator {
             }
             hull.push(p);
         }
-        hull.windows(2).find(|w| w[1].0 as f64 >= centroid).map(|w| {
-            let slope = (w[1].1 - w[0].1) as f64 / (w[1].0 - w[0].0) as f64;
-            (w[0].0 as f64, w[0].1 as f64, slope)
-        })
+        hull.windows(2)
+            .find(|w| w[1].0 as f64 >= centroid)
+            .map(|w| {
+                let slope = (w[1].1 - w[0].1) as f64 / (w[1].0 - w[0].0) as f64;
+                (w[0].0 as f64, w[0].1 as f64, slope)
+            })
     }
 }
 

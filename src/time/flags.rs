@@ -52,7 +52,9 @@ mod tests {
         assert_eq!(f.names(), ["step", "converging", "host_unsync"]);
         assert!(ClockFlags::empty().names().is_empty());
         assert_eq!(
-            serde_json::to_string(&ClockFlags::SYNC_LOST).ok().as_deref(),
+            serde_json::to_string(&ClockFlags::SYNC_LOST)
+                .ok()
+                .as_deref(),
             Some("[\"sync_lost\"]")
         );
     }

@@ -84,7 +84,10 @@ mod tests {
         // The F9P capture's week 2050 (from Sunday 2019-04-21), GPS - UTC 18 s.
         let t = tai_from_week_tow(2050, 86_400 * NS_PER_S).unwrap();
         assert_eq!(week_tow_from_tai(t), (2050, 86_400 * NS_PER_S));
-        assert_eq!(leap.utc_from_tai(t).to_string(), "2019-04-21T23:59:42.000000000Z");
+        assert_eq!(
+            leap.utc_from_tai(t).to_string(),
+            "2019-04-21T23:59:42.000000000Z"
+        );
         assert_eq!(leap.gps_minus_utc_s(t), 18);
         assert!(tai_from_week_tow(2050, NS_PER_WEEK).is_err());
         assert!(tai_from_week_tow(-1, 0).is_err());

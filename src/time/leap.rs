@@ -84,7 +84,10 @@ pub enum LeapUpdate {
     /// The table already said so.
     Unchanged,
     /// A step of TAI - UTC was added (or a future one replaced) at this UTC midnight.
-    Added { utc: UtcDateTime, tai_minus_utc_s: i32 },
+    Added {
+        utc: UtcDateTime,
+        tai_minus_utc_s: i32,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]

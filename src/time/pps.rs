@@ -158,8 +158,14 @@ mod tests {
         let host = |t: i64| Timestamp::from_ns(t + 200_000_000);
         c.on_pulse(Timestamp::from_ns(t0), host(t0), 5 * S, 20, 1_000_000)
             .unwrap();
-        c.on_pulse(Timestamp::from_ns(t0 + S), host(t0 + S), 6 * S, 20, 1_000_000)
-            .unwrap();
+        c.on_pulse(
+            Timestamp::from_ns(t0 + S),
+            host(t0 + S),
+            6 * S,
+            20,
+            1_000_000,
+        )
+        .unwrap();
         // The sensor rebooted: its counter starts again.
         c.on_pulse(
             Timestamp::from_ns(t0 + 2 * S),

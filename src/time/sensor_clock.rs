@@ -159,8 +159,7 @@ impl SensorClock {
             self.faults.suspects += 1;
             self.restart(s, h, true);
         } else if let Some(fit) = self.estimator.fit() {
-            let residual =
-                h.wrapping_sub(s).wrapping_sub(fit.base_ns) as f64 - fit.floor_rel(s);
+            let residual = h.wrapping_sub(s).wrapping_sub(fit.base_ns) as f64 - fit.floor_rel(s);
             let threshold = MIN_STEP_NS.max(STEP_SIGMAS * fit.sigma_at(s));
             let was_suspect = self.detector.is_suspect();
             match self.detector.check(s, h, residual, threshold) {
@@ -323,7 +322,10 @@ mod tests {
         let s = c.map(5_000_000_000).unwrap();
         assert_eq!(s.source, ClockSource::FreeRunning);
         assert_eq!(s.t.ns(), 1_700_000_000_000_000_000);
-        assert!(s.flags.contains(ClockFlags::SYNC_LOST | ClockFlags::CONVERGING));
+        assert!(
+            s.flags
+                .contains(ClockFlags::SYNC_LOST | ClockFlags::CONVERGING)
+        );
     }
 
     #[test]

@@ -125,8 +125,7 @@ pub(super) mod tests {
     /// Recorded in the layout chronyc 4.x prints with `-c` (formats from client.c).
     pub const NTP_CSV: &str = "A29FC87B,ntp1.example.net,3,1711962000.123456789,0.000010132,-0.000012345,0.000023456,-12.345,-0.001,0.012,0.016222222,0.001249987,64.5,Normal\n";
     pub const PPS_CSV: &str = "50505300,PPS,1,1711962000.000000001,0.000000012,0.000000030,0.000000100,3.200,0.000,0.004,0.000000001,0.000002000,16.0,Normal\n";
-    const UNSYNC_CSV: &str =
-        "00000000,,0,0.000000000,0.000000000,0.000000000,0.000000000,0.000,0.000,0.000,1.000000000,1.000000000,0.0,Not synchronised\n";
+    const UNSYNC_CSV: &str = "00000000,,0,0.000000000,0.000000000,0.000000000,0.000000000,0.000,0.000,0.000,1.000000000,1.000000000,0.0,Not synchronised\n";
 
     #[test]
     fn parses_the_three_kinds() {

@@ -88,6 +88,8 @@ impl KernelClock {
         if ret < 0 {
             return None;
         }
+        // c_long is i32 on 32-bit targets, so the conversions are not useless everywhere.
+        #[allow(clippy::useless_conversion)]
         Some(Self::from_timex(
             ret,
             tx.status,

@@ -91,7 +91,11 @@ impl PtpStatus {
                 _ => {}
             }
         }
-        if seen { Ok(s) } else { Err(PtpParseError::NoResponse) }
+        if seen {
+            Ok(s)
+        } else {
+            Err(PtpParseError::NoResponse)
+        }
     }
 
     /// ptp4l follows a grandmaster: its port is SLAVE (gmPresent can stay true after the

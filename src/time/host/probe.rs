@@ -14,8 +14,8 @@ const TOOL_TIMEOUT: Duration = Duration::from_millis(1500);
 /// What the host says about its clock now; `unsync_sigma_ns` is claimed if nothing vouches.
 pub fn probe(unsync_sigma_ns: i64) -> HostClock {
     let kernel = KernelClock::read();
-    let chrony = run(&["chronyc", "-c", "tracking"])
-        .and_then(|out| ChronyTracking::parse_csv(&out).ok());
+    let chrony =
+        run(&["chronyc", "-c", "tracking"]).and_then(|out| ChronyTracking::parse_csv(&out).ok());
     let ptp = run(&[
         "pmc",
         "-u",
