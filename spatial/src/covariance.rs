@@ -1,0 +1,139 @@
+//! Per-point covariances from the k nearest neighbours, regularised to a plane as in
+//! Segal et al. 2009 (eigenvalues replaced by (eps, 1, 1)): the distribution G-ICP matches,
+//! and the local normal and planarity the time guarantee's feature measure uses.
+
+use std::num::NonZero;
+
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+
+use crate::cloud::{IndexedCloud, Point};
+
+/// Eigenvalue given to the normal direction (the in-plane ones are 1); small_gicp's value.
+pub const PLANE_EPSILON: f64 = 1e-3;
+
+/// The local shape around one point.
+#[derive(Clone, Copy, Debug)]
+pub struct LocalShape {
+    /// Sample covariance of the neighbours (m^2).
+    pub covariance: Matrix3<f64>,
+    /// Unit normal: eigenvector of the smallest eigenvalue.
+    pub normal: Vector3<f64>,
+    /// (l2 - l3) / l1 with l1 >= l2 >= l3 the eigenvalues: 1 for a plane, 0 for a line or
+    /// an isotropic blob.
+    pub planarity: f64,
+    /// Eigenvalues, ascending.
+    pub eigenvalues: [f64; 3],
+    eigenvectors: Matrix3<f64>,
+}
+
+impl LocalShape {
+    /// The plane-regularised covariance: same axes, eigenvalues (eps, 1, 1).
+    pub fn regularised(&self) -> Matrix3<f64> {
+        let v = &self.eigenvectors;
+        let d = Matrix3::from_diagonal(&Vector3::new(PLANE_EPSILON, 1.0, 1.0));
+        v * d * v.transpose()
+    }
+}
+
+/// Shape of the `k` neighbours of `q` in `cloud` (the point itself included when it is in
+/// the cloud); `None` with fewer than 3 neighbours. `scratch` is reused between calls.
+pub fn local_shape(
+    cloud: &IndexedCloud,
+    q: &Point,
+    k: NonZero<usize>,
+    scratch: &mut Vec<(u32, f32)>,
+) -> Option<LocalShape> {
+    cloud.knn_into(q, k, scratch);
+    if scratch.len() < 3 {
+        return None;
+    }
+    // Relative to the query point: f32 coordinates far from the origin keep their precision.
+    let o = Vector3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
+    let mut sum = Vector3::zeros();
+    let mut outer = Matrix3::zeros();
+    for &(j, _) in scratch.iter() {
+        let p = cloud.points().get(j as usize)?;
+        let d = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) - o;
+        sum += d;
+        outer += d * d.transpose();
+    }
+    let n = scratch.len() as f64;
+    let mean = sum / n;
+    let covariance = (outer - mean * mean.transpose() * n) / n;
+    let eig = SymmetricEigen::new(covariance);
+    // Sort the axes by eigenvalue, ascending.
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let eigenvalues = order.map(|i| eig.eigenvalues[i].max(0.0));
+    let eigenvectors =
+        Matrix3::from_columns(&order.map(|i| eig.eigenvectors.column(i).into_owned()));
+    let l1 = eigenvalues[2];
+    let planarity = if l1 > 0.0 {
+        (eigenvalues[1] - eigenvalues[0]) / l1
+    } else {
+        0.0
+    };
+    Some(LocalShape {
+        covariance,
+        normal: eigenvectors.column(0).into_owned(),
+        planarity,
+        eigenvalues,
+        eigenvectors,
+    })
+}
+
+/// Plane-regularised covariances of every point of `cloud` from its `k` neighbours; a
+/// point with fewer than 3 neighbours gets the identity (point-to-point).
+pub fn plane_covariances(cloud: &IndexedCloud, k: NonZero<usize>) -> Vec<Matrix3<f64>> {
+    let mut scratch = Vec::with_capacity(k.get());
+    cloud
+        .points()
+        .iter()
+        .map(|p| {
+            local_shape(cloud, p, k, &mut scratch)
+                .map_or_else(Matrix3::identity, |s| s.regularised())
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn points_on_a_tilted_plane_have_its_normal_and_the_regularised_shape() {
+        let n = Vector3::new(1.0, 2.0, 2.0) / 3.0;
+        let u = Vector3::new(2.0, -1.0, 0.0).normalize();
+        let v = n.cross(&u);
+        let pts: Vec<Point> = (0..400)
+            .map(|i| {
+                let p = u * f64::from(i % 20) * 0.1 + v * f64::from(i / 20) * 0.1;
+                [p.x as f32, p.y as f32, p.z as f32]
+            })
+            .collect();
+        let cloud = IndexedCloud::new(pts);
+        let k = NonZero::new(20).unwrap();
+        let mut s = Vec::new();
+        let shape = local_shape(&cloud, &cloud.points()[210], k, &mut s).unwrap();
+        assert!(shape.normal.dot(&n).abs() > 0.9999);
+        assert!(shape.planarity > 0.2, "{}", shape.planarity);
+        assert!(shape.eigenvalues[0] < 1e-10);
+        let covs = plane_covariances(&cloud, k);
+        let c = covs[210];
+        assert!(((n.transpose() * c * n)[0] - PLANE_EPSILON).abs() < 1e-6);
+        assert!(((u.transpose() * c * u)[0] - 1.0).abs() < 1e-6);
+        assert!(((v.transpose() * c * v)[0] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_line_is_not_planar_and_two_points_have_no_shape() {
+        let line = IndexedCloud::new((0..50).map(|i| [i as f32 * 0.1, 0.0, 0.0]).collect());
+        let mut s = Vec::new();
+        let k = NonZero::new(10).unwrap();
+        let shape = local_shape(&line, &[2.0, 0.0, 0.0], k, &mut s).unwrap();
+        assert!(shape.planarity < 1e-9);
+        let two = IndexedCloud::new(vec![[0.0; 3], [1.0, 0.0, 0.0]]);
+        assert!(local_shape(&two, &[0.0; 3], k, &mut s).is_none());
+        assert_eq!(plane_covariances(&two, k)[0], Matrix3::identity());
+    }
+}

@@ -1,0 +1,120 @@
+//! The degeneracy check of a registration: the eigenvalues of its Gauss-Newton Hessian made
+//! unit-free, so "this direction is constrained 100x less than the best one" means the same
+//! in a street, a corridor or on a plane, and the weakest direction can be named.
+
+use nalgebra::{Matrix6, SymmetricEigen, Vector3};
+
+use crate::se3::skew;
+
+/// A direction of the rigid motion, in the source frame about the inliers' centroid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Direction {
+    RotationX,
+    RotationY,
+    /// Yaw, for a z-up source.
+    RotationZ,
+    TranslationX,
+    TranslationY,
+    TranslationZ,
+}
+
+impl Direction {
+    fn from_axis(i: usize) -> Self {
+        match i {
+            0 => Direction::RotationX,
+            1 => Direction::RotationY,
+            2 => Direction::RotationZ,
+            3 => Direction::TranslationX,
+            4 => Direction::TranslationY,
+            _ => Direction::TranslationZ,
+        }
+    }
+}
+
+/// The Hessian's conditioning.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Degeneracy {
+    /// Eigenvalues of the normalised Hessian divided by the largest, ascending (the last is
+    /// 1). Small values are directions the cost barely constrains.
+    pub relative_eigenvalues: [f64; 6],
+    /// The motion the smallest eigenvalue belongs to (its eigenvector's largest component).
+    pub weakest: Direction,
+    /// Share of the weakest eigenvector on that component (1 = a pure axis).
+    pub weakest_purity: f64,
+    /// Lever arm (m) that puts rotations on the scale of translations: the RMS distance of
+    /// the inliers from their centroid.
+    pub lever_m: f64,
+}
+
+/// Normalises `h` (ordered [rotation; translation] about the source origin) to rotations about
+/// `centroid`, scaled by `lever_m` into metres of displacement, and decomposes it.
+pub fn analyse(h: &Matrix6<f64>, centroid: &Vector3<f64>, lever_m: f64) -> Degeneracy {
+    // [w; v_origin] = A [w; v_centroid], from p + w x (p - c) + v_c = p + w x p + (v_c + c x w).
+    let mut a = Matrix6::identity();
+    a.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(centroid));
+    let lever = if lever_m > 0.0 { lever_m } else { 1.0 };
+    let s = Matrix6::from_diagonal(&nalgebra::Vector6::new(
+        1.0 / lever,
+        1.0 / lever,
+        1.0 / lever,
+        1.0,
+        1.0,
+        1.0,
+    ));
+    let hn = s * a.transpose() * h * a * s;
+    let eig = SymmetricEigen::new(0.5 * (hn + hn.transpose()));
+    let mut order = [0usize, 1, 2, 3, 4, 5];
+    order.sort_by(|&x, &y| eig.eigenvalues[x].total_cmp(&eig.eigenvalues[y]));
+    let largest = eig.eigenvalues[order[5]];
+    let relative_eigenvalues = order.map(|i| {
+        if largest > 0.0 {
+            (eig.eigenvalues[i] / largest).max(0.0)
+        } else {
+            0.0
+        }
+    });
+    let v = eig.eigenvectors.column(order[0]);
+    let (axis, purity) = (0..6)
+        .map(|i| (i, v[i] * v[i]))
+        .fold((0, 0.0), |best, x| if x.1 > best.1 { x } else { best });
+    Degeneracy {
+        relative_eigenvalues,
+        weakest: Direction::from_axis(axis),
+        weakest_purity: purity,
+        lever_m: lever,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_unconstrained_axis_is_named() {
+        let mut h = Matrix6::from_diagonal(&nalgebra::Vector6::new(5.0, 5.0, 5.0, 1.0, 1e-4, 1.0));
+        h[(0, 3)] = 0.1;
+        h[(3, 0)] = 0.1;
+        let d = analyse(&h, &Vector3::zeros(), 1.0);
+        assert_eq!(d.weakest, Direction::TranslationY);
+        assert!(d.relative_eigenvalues[0] < 1e-4);
+        assert!((d.relative_eigenvalues[5] - 1.0).abs() < 1e-12);
+        let d = analyse(&Matrix6::zeros(), &Vector3::zeros(), 0.0);
+        assert_eq!(d.relative_eigenvalues, [0.0; 6]);
+    }
+
+    #[test]
+    fn moving_the_centre_of_rotation_removes_the_coupling() {
+        // Points at c = (10, 0, 0) constrained in every direction about c: the Hessian about
+        // the origin couples yaw with y; about c it is diagonal again.
+        let c = Vector3::new(10.0, 0.0, 0.0);
+        let hc = Matrix6::identity();
+        let mut a = Matrix6::identity();
+        a.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&c));
+        let ainv = a.try_inverse().unwrap();
+        let h_origin = ainv.transpose() * hc * ainv;
+        let d = analyse(&h_origin, &c, 1.0);
+        for e in d.relative_eigenvalues {
+            assert!((e - 1.0).abs() < 1e-9, "{:?}", d.relative_eigenvalues);
+        }
+    }
+}

@@ -1,0 +1,357 @@
+//! G-ICP (Segal et al. 2009, as in small_gicp): plane-regularised per-point covariances,
+//! the distribution-to-distribution cost r^T (C_t + R C_s R^T)^-1 r over KD-tree
+//! correspondences within a maximum distance, Levenberg-Marquardt steps on SE(3). The result
+//! carries its diagnostics and the position guarantee's verdict.
+
+use std::num::NonZero;
+
+use nalgebra::{Isometry3, Matrix3, Matrix3x6, Matrix6, Vector3, Vector6};
+use thiserror::Error;
+
+use crate::cloud::{IndexedCloud, Point};
+use crate::covariance::plane_covariances;
+use crate::degeneracy::analyse;
+pub use crate::degeneracy::{Degeneracy, Direction};
+use crate::se3::{exp, skew};
+use crate::voxel::VoxelGrid;
+
+/// How a cloud is prepared for G-ICP (small_gicp's `preprocess_points`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GicpPrep {
+    /// Voxel leaf (m) of the downsampling; 0 keeps the points as they are.
+    pub voxel: f32,
+    /// Neighbours for each point's covariance.
+    pub k: usize,
+}
+
+/// A cloud that cannot be prepared.
+#[derive(Clone, Copy, Debug, PartialEq, Error)]
+pub enum GicpError {
+    #[error("G-ICP voxel leaf {0} m is not positive and finite")]
+    Voxel(f32),
+    #[error("G-ICP needs k >= 3 neighbours for a covariance, got {0}")]
+    Neighbours(usize),
+    #[error("G-ICP cloud has {points} finite points after downsampling, needs at least {needed}")]
+    TooFewPoints { points: usize, needed: usize },
+}
+
+/// A downsampled, indexed cloud with plane-regularised covariances: source or target.
+pub struct GicpCloud {
+    cloud: IndexedCloud,
+    covs: Vec<Matrix3<f64>>,
+}
+
+impl GicpCloud {
+    /// Downsamples, indexes and estimates covariances.
+    pub fn new(points: &[Point], prep: &GicpPrep) -> Result<Self, GicpError> {
+        let k = NonZero::new(prep.k)
+            .filter(|k| k.get() >= 3)
+            .ok_or(GicpError::Neighbours(prep.k))?;
+        let pts = if prep.voxel == 0.0 {
+            points.to_vec()
+        } else {
+            let mut grid = VoxelGrid::new(prep.voxel).ok_or(GicpError::Voxel(prep.voxel))?;
+            let mut out = Vec::new();
+            grid.downsample(points, &mut out);
+            out
+        };
+        let cloud = IndexedCloud::new(pts);
+        if cloud.len() < k.get() {
+            return Err(GicpError::TooFewPoints {
+                points: cloud.len(),
+                needed: k.get(),
+            });
+        }
+        let covs = plane_covariances(&cloud, k);
+        Ok(Self { cloud, covs })
+    }
+
+    /// The prepared points and their KD-tree.
+    pub fn cloud(&self) -> &IndexedCloud {
+        &self.cloud
+    }
+
+    /// One regularised covariance per point of [`Self::cloud`].
+    pub fn covariances(&self) -> &[Matrix3<f64>] {
+        &self.covs
+    }
+}
+
+/// Registration and verdict settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gicp {
+    /// Correspondences farther apart than this (m) are not used.
+    pub max_correspondence: f64,
+    pub max_iterations: usize,
+    /// Converged when a step rotates less than this (rad) ...
+    pub rotation_eps: f64,
+    /// ... and translates less than this (m).
+    pub translation_eps: f64,
+    /// Verdict: inliers / source points at least this.
+    pub min_inlier_ratio: f64,
+    /// Verdict: the smallest relative eigenvalue of the normalised Hessian at least this.
+    pub min_relative_eigenvalue: f64,
+}
+
+impl Default for Gicp {
+    /// small_gicp's settings of the reference run (2 m correspondences, 20 iterations,
+    /// 0.1 deg / 1 mm convergence) and verdict thresholds set on the street, plane and
+    /// corridor of `tests/gicp.rs`.
+    fn default() -> Self {
+        Self {
+            max_correspondence: 2.0,
+            max_iterations: 20,
+            rotation_eps: 0.1f64.to_radians(),
+            translation_eps: 1e-3,
+            min_inlier_ratio: 0.3,
+            min_relative_eigenvalue: 0.02,
+        }
+    }
+}
+
+/// Why a registration is not a position guarantee.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PositionReason {
+    TooFewInliers {
+        ratio: f64,
+        required: f64,
+    },
+    NotConverged {
+        iterations: usize,
+    },
+    /// The cost barely constrains `direction`: its relative eigenvalue is below `required`.
+    Degenerate {
+        direction: Direction,
+        relative_eigenvalue: f64,
+        required: f64,
+    },
+}
+
+/// The position guarantee.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PositionVerdict {
+    Guaranteed,
+    NotGuaranteed(PositionReason),
+}
+
+/// A registration result with its diagnostics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Registration {
+    /// p_target = T p_source.
+    pub t_target_source: Isometry3<f64>,
+    /// Gauss-Newton Hessian of the last linearisation, ordered [rotation; translation] of a
+    /// right perturbation T exp(delta) (small_gicp's information matrix).
+    pub information: Matrix6<f64>,
+    /// Covariance of that perturbation: the inverse information scaled by the cost per
+    /// residual degree of freedom (the regularised covariances fix the shape of the
+    /// Mahalanobis metric, not its scale). `None` when the Hessian is singular.
+    pub covariance: Option<Matrix6<f64>>,
+    pub inliers: usize,
+    pub source_points: usize,
+    pub inlier_ratio: f64,
+    pub iterations: usize,
+    pub converged: bool,
+    /// Sum of r^T M r over the inliers at the last linearisation.
+    pub error: f64,
+    pub degeneracy: Degeneracy,
+    pub verdict: PositionVerdict,
+}
+
+struct Linearised {
+    h: Matrix6<f64>,
+    b: Vector6<f64>,
+    error: f64,
+    inliers: usize,
+    centroid: Vector3<f64>,
+    spread: f64,
+}
+
+impl Gicp {
+    /// Registers `source` onto `target` starting from `initial` (T_target_source).
+    pub fn register(
+        &self,
+        target: &GicpCloud,
+        source: &GicpCloud,
+        initial: &Isometry3<f64>,
+    ) -> Registration {
+        let mut t = *initial;
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(source.cloud.len());
+        let mut lambda = 1e-6;
+        let mut converged = false;
+        let mut iterations = 0;
+        let mut lin = self.linearise(target, source, &t, &mut pairs);
+        for _ in 0..self.max_iterations {
+            iterations += 1;
+            // Levenberg-Marquardt on the current correspondences: damp until the cost drops.
+            let mut accepted = None;
+            for _ in 0..10 {
+                let damped = lin.h + Matrix6::identity() * lambda;
+                let Some(delta) = damped.cholesky().map(|c| c.solve(&(-lin.b))) else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let candidate = t * exp(&delta);
+                if self.evaluate(target, source, &candidate, &pairs) <= lin.error {
+                    lambda = (lambda / 10.0).max(1e-9);
+                    accepted = Some((candidate, delta));
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            let Some((next, delta)) = accepted else {
+                // No step lowers the cost: already at the minimum of this linearisation.
+                converged = true;
+                break;
+            };
+            t = next;
+            let small = delta.fixed_rows::<3>(0).norm() < self.rotation_eps
+                && delta.fixed_rows::<3>(3).norm() < self.translation_eps;
+            if small {
+                converged = true;
+                break;
+            }
+            lin = self.linearise(target, source, &t, &mut pairs);
+        }
+        self.result(t, &lin, source.cloud.len(), iterations, converged)
+    }
+
+    fn result(
+        &self,
+        t: Isometry3<f64>,
+        lin: &Linearised,
+        source_points: usize,
+        iterations: usize,
+        converged: bool,
+    ) -> Registration {
+        let inlier_ratio = lin.inliers as f64 / source_points.max(1) as f64;
+        let dof = (3 * lin.inliers).saturating_sub(6).max(1) as f64;
+        let covariance = lin.h.try_inverse().map(|inv| inv * (lin.error / dof));
+        let degeneracy = analyse(&lin.h, &lin.centroid, lin.spread);
+        let verdict = if inlier_ratio < self.min_inlier_ratio {
+            PositionVerdict::NotGuaranteed(PositionReason::TooFewInliers {
+                ratio: inlier_ratio,
+                required: self.min_inlier_ratio,
+            })
+        } else if degeneracy.relative_eigenvalues[0] < self.min_relative_eigenvalue {
+            // Before "not converged": sliding along an unconstrained direction is what keeps
+            // a degenerate problem from converging, and the direction is the useful answer.
+            PositionVerdict::NotGuaranteed(PositionReason::Degenerate {
+                direction: degeneracy.weakest,
+                relative_eigenvalue: degeneracy.relative_eigenvalues[0],
+                required: self.min_relative_eigenvalue,
+            })
+        } else if !converged {
+            PositionVerdict::NotGuaranteed(PositionReason::NotConverged { iterations })
+        } else {
+            PositionVerdict::Guaranteed
+        };
+        Registration {
+            t_target_source: t,
+            information: lin.h,
+            covariance,
+            inliers: lin.inliers,
+            source_points,
+            inlier_ratio,
+            iterations,
+            converged,
+            error: lin.error,
+            degeneracy,
+            verdict,
+        }
+    }
+
+    /// Finds correspondences at `t` (kept in `pairs`) and accumulates H, b and the cost.
+    fn linearise(
+        &self,
+        target: &GicpCloud,
+        source: &GicpCloud,
+        t: &Isometry3<f64>,
+        pairs: &mut Vec<(u32, u32)>,
+    ) -> Linearised {
+        pairs.clear();
+        let r = t.rotation.to_rotation_matrix().into_inner();
+        let tr = t.translation.vector;
+        let max_sq = (self.max_correspondence * self.max_correspondence) as f32;
+        let mut h = Matrix6::zeros();
+        let mut b = Vector6::zeros();
+        let mut error = 0.0;
+        let mut sum = Vector3::zeros();
+        let mut sum_sq = 0.0;
+        for (i, (p, cs)) in source.cloud.points().iter().zip(&source.covs).enumerate() {
+            let ps = to_vec(p);
+            let q = r * ps + tr;
+            let query = [q.x as f32, q.y as f32, q.z as f32];
+            let Some((j, d2)) = target.cloud.nearest(&query) else {
+                break;
+            };
+            if d2 > max_sq {
+                continue;
+            }
+            let (Some(pt), Some(ct)) = (
+                target.cloud.points().get(j as usize),
+                target.covs.get(j as usize),
+            ) else {
+                continue;
+            };
+            let Some(m) = (ct + r * cs * r.transpose()).try_inverse() else {
+                continue;
+            };
+            let res = to_vec(pt) - q;
+            let mut jac = Matrix3x6::zeros();
+            jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&(r * skew(&ps)));
+            jac.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-r));
+            let jtm = jac.transpose() * m;
+            h += jtm * jac;
+            b += jtm * res;
+            error += res.dot(&(m * res));
+            sum += ps;
+            sum_sq += ps.norm_squared();
+            pairs.push((i as u32, j));
+        }
+        let n = pairs.len().max(1) as f64;
+        let centroid = sum / n;
+        let spread = (sum_sq / n - centroid.norm_squared()).max(0.0).sqrt();
+        Linearised {
+            h,
+            b,
+            error,
+            inliers: pairs.len(),
+            centroid,
+            spread,
+        }
+    }
+
+    /// The cost at `t` over fixed correspondences.
+    fn evaluate(
+        &self,
+        target: &GicpCloud,
+        source: &GicpCloud,
+        t: &Isometry3<f64>,
+        pairs: &[(u32, u32)],
+    ) -> f64 {
+        let r = t.rotation.to_rotation_matrix().into_inner();
+        let tr = t.translation.vector;
+        let mut error = 0.0;
+        for &(i, j) in pairs {
+            let (Some(ps), Some(cs), Some(pt), Some(ct)) = (
+                source.cloud.points().get(i as usize),
+                source.covs.get(i as usize),
+                target.cloud.points().get(j as usize),
+                target.covs.get(j as usize),
+            ) else {
+                continue;
+            };
+            let Some(m) = (ct + r * cs * r.transpose()).try_inverse() else {
+                continue;
+            };
+            let res = to_vec(pt) - (r * to_vec(ps) + tr);
+            error += res.dot(&(m * res));
+        }
+        error
+    }
+}
+
+#[inline]
+fn to_vec(p: &Point) -> Vector3<f64> {
+    Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
+}
