@@ -77,8 +77,8 @@ impl BaseMapBuilder {
                 frames: 0,
                 last_frame: 0,
             });
-            for a in 0..3 {
-                acc.sum[a] += f64::from(p[a]);
+            for (sum, c) in acc.sum.iter_mut().zip(p) {
+                *sum += f64::from(*c);
             }
             acc.points += 1;
             if acc.last_frame != frame {

@@ -68,16 +68,30 @@ impl IndexedCloud {
         Some((n.item, n.distance))
     }
 
-    /// Up to `k` nearest points to `q` (index, squared distance), nearest first, into `out`
-    /// (cleared first).
+    /// Up to `k` nearest points to `q` (index, squared distance), in no particular order,
+    /// into `out` (cleared first).
     pub fn knn_into(&self, q: &Point, k: NonZero<usize>, out: &mut Vec<(u32, f32)>) {
+        self.knn_within_into(q, f32::INFINITY, k, out);
+    }
+
+    /// As [`Self::knn_into`] but only points within `radius`: a bound prunes the search long
+    /// before k points are found, so callers that usually find k within it try it first.
+    pub fn knn_within_into(
+        &self,
+        q: &Point,
+        radius: f32,
+        k: NonZero<usize>,
+        out: &mut Vec<(u32, f32)>,
+    ) {
         out.clear();
         if self.points.is_empty() {
             return;
         }
         out.extend(
+            // Unsorted: kiddo keeps a binary heap then, several times faster than its sorted
+            // collection for k = 20.
             self.tree
-                .nearest_n::<SquaredEuclidean>(q, k)
+                .nearest_n_within::<SquaredEuclidean>(q, radius * radius, k, false)
                 .into_iter()
                 .map(|n| (n.item, n.distance)),
         );

@@ -37,13 +37,20 @@ impl LocalShape {
 
 /// Shape of the `k` neighbours of `q` in `cloud` (the point itself included when it is in
 /// the cloud); `None` with fewer than 3 neighbours. `scratch` is reused between calls.
+/// `hint_radius` only speeds the search: the k nearest are first sought within it and, when
+/// fewer are there, in the whole cloud, so the neighbours are the same for any hint
+/// (`f32::INFINITY` for none).
 pub fn local_shape(
     cloud: &IndexedCloud,
     q: &Point,
     k: NonZero<usize>,
+    hint_radius: f32,
     scratch: &mut Vec<(u32, f32)>,
 ) -> Option<LocalShape> {
-    cloud.knn_into(q, k, scratch);
+    cloud.knn_within_into(q, hint_radius, k, scratch);
+    if scratch.len() < k.get() && hint_radius.is_finite() {
+        cloud.knn_into(q, k, scratch);
+    }
     if scratch.len() < 3 {
         return None;
     }
@@ -83,14 +90,19 @@ pub fn local_shape(
 }
 
 /// Plane-regularised covariances of every point of `cloud` from its `k` neighbours; a
-/// point with fewer than 3 neighbours gets the identity (point-to-point).
-pub fn plane_covariances(cloud: &IndexedCloud, k: NonZero<usize>) -> Vec<Matrix3<f64>> {
+/// point with fewer than 3 neighbours gets the identity (point-to-point). `hint_radius` as
+/// in [`local_shape`].
+pub fn plane_covariances(
+    cloud: &IndexedCloud,
+    k: NonZero<usize>,
+    hint_radius: f32,
+) -> Vec<Matrix3<f64>> {
     let mut scratch = Vec::with_capacity(k.get());
     cloud
         .points()
         .iter()
         .map(|p| {
-            local_shape(cloud, p, k, &mut scratch)
+            local_shape(cloud, p, k, hint_radius, &mut scratch)
                 .map_or_else(Matrix3::identity, |s| s.regularised())
         })
         .collect()
@@ -114,11 +126,14 @@ mod tests {
         let cloud = IndexedCloud::new(pts);
         let k = NonZero::new(20).unwrap();
         let mut s = Vec::new();
-        let shape = local_shape(&cloud, &cloud.points()[210], k, &mut s).unwrap();
+        let shape = local_shape(&cloud, &cloud.points()[210], k, f32::INFINITY, &mut s).unwrap();
+        // A hint radius too small for k neighbours gives the same neighbours.
+        let hinted = local_shape(&cloud, &cloud.points()[210], k, 0.05, &mut s).unwrap();
+        assert_eq!(hinted.covariance, shape.covariance);
         assert!(shape.normal.dot(&n).abs() > 0.9999);
         assert!(shape.planarity > 0.2, "{}", shape.planarity);
         assert!(shape.eigenvalues[0] < 1e-10);
-        let covs = plane_covariances(&cloud, k);
+        let covs = plane_covariances(&cloud, k, 1.0);
         let c = covs[210];
         assert!(((n.transpose() * c * n)[0] - PLANE_EPSILON).abs() < 1e-6);
         assert!(((u.transpose() * c * u)[0] - 1.0).abs() < 1e-6);
@@ -130,10 +145,10 @@ mod tests {
         let line = IndexedCloud::new((0..50).map(|i| [i as f32 * 0.1, 0.0, 0.0]).collect());
         let mut s = Vec::new();
         let k = NonZero::new(10).unwrap();
-        let shape = local_shape(&line, &[2.0, 0.0, 0.0], k, &mut s).unwrap();
+        let shape = local_shape(&line, &[2.0, 0.0, 0.0], k, 1.0, &mut s).unwrap();
         assert!(shape.planarity < 1e-9);
         let two = IndexedCloud::new(vec![[0.0; 3], [1.0, 0.0, 0.0]]);
-        assert!(local_shape(&two, &[0.0; 3], k, &mut s).is_none());
-        assert_eq!(plane_covariances(&two, k)[0], Matrix3::identity());
+        assert!(local_shape(&two, &[0.0; 3], k, 1.0, &mut s).is_none());
+        assert_eq!(plane_covariances(&two, k, 1.0)[0], Matrix3::identity());
     }
 }

@@ -62,7 +62,14 @@ impl GicpCloud {
                 needed: k.get(),
             });
         }
-        let covs = plane_covariances(&cloud, k);
+        // Eight leaves: k = 20 neighbours fit in it on a surface sampled sparser than one
+        // point per leaf (the street pair keeps 80 % of its points at 0.25 m).
+        let hint = if prep.voxel > 0.0 {
+            8.0 * prep.voxel
+        } else {
+            f32::INFINITY
+        };
+        let covs = plane_covariances(&cloud, k, hint);
         Ok(Self { cloud, covs })
     }
 

@@ -222,7 +222,8 @@ impl TimeSettings {
         let mut weight = 0.0;
         let mut scratch = Vec::with_capacity(k.get());
         for p in overlap.iter().step_by(stride) {
-            let Some(shape) = local_shape(fixed, p, k, &mut scratch) else {
+            let Some(shape) = local_shape(fixed, p, k, 4.0 * self.max_distance, &mut scratch)
+            else {
                 continue;
             };
             let n: Vector3<f64> = shape.normal;

@@ -113,8 +113,8 @@ impl VoxelGrid {
             let mut end = run;
             while end < self.keyed.len() && self.keyed[end].0 == key {
                 if let Some(p) = points.get(self.keyed[end].1 as usize) {
-                    for a in 0..3 {
-                        sum[a] += f64::from(p[a]);
+                    for (s, c) in sum.iter_mut().zip(p) {
+                        *s += f64::from(*c);
                     }
                 }
                 end += 1;

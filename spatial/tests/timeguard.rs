@@ -37,7 +37,7 @@ fn window(
                 &with_car(f64::from(o)),
                 40.0,
                 0.02,
-                &mut Rng::new(100 + o as u64),
+                &mut Rng::new((100 + o) as u64),
             );
             (o, IndexedCloud::new(pts))
         })
