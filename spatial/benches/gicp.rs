@@ -9,6 +9,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Isometry3;
 use twinfuse_spatial::{Gicp, GicpCloud, GicpPrep, pcd};
 
+mod common;
+
 const PREP: GicpPrep = GicpPrep { voxel: 0.25, k: 20 };
 
 fn bench(c: &mut Criterion) {
@@ -44,6 +46,18 @@ fn bench(c: &mut Criterion) {
         return;
     };
     let gicp = Gicp::default();
+    common::print_cpu_time("memcpy_both_clouds_baseline", 200, || {
+        black_box((black_box(&target).clone(), black_box(&source).clone()));
+    });
+    common::print_cpu_time("preprocess_both", 20, || {
+        black_box((
+            GicpCloud::new(&target, &PREP).is_ok(),
+            GicpCloud::new(&source, &PREP).is_ok(),
+        ));
+    });
+    common::print_cpu_time("register", 20, || {
+        black_box(gicp.register(&t, &s, &Isometry3::identity()).iterations);
+    });
     g.bench_function("register", |b| {
         b.iter(|| black_box(gicp.register(&t, &s, &Isometry3::identity())).iterations)
     });

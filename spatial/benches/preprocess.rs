@@ -7,6 +7,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use twinfuse_spatial::synthetic::{self, Rng};
 use twinfuse_spatial::{BaseMap, DifferenceDetector, Point, VoxelGrid};
 
+mod common;
+
 const POINTS: usize = 24_000;
 
 /// Exactly `n` points spread evenly over a denser sampling of `scene`.
@@ -25,12 +27,19 @@ fn bench(c: &mut Criterion) {
     let pts = frame(&with_cars, POINTS, 1);
     let mut g = c.benchmark_group("preprocess_24k");
     g.bench_function("memcpy_baseline", |b| b.iter(|| black_box(&pts).clone()));
+    common::print_cpu_time("memcpy_baseline", 1000, || {
+        black_box(black_box(&pts).clone());
+    });
     let mut out = Vec::with_capacity(POINTS);
     for leaf in [0.02f32, 0.05, 0.10] {
         let Some(mut grid) = VoxelGrid::new(leaf) else {
             return;
         };
-        g.bench_function(format!("voxel_{:.0}cm", leaf * 100.0), |b| {
+        let name = format!("voxel_{:.0}cm", leaf * 100.0);
+        common::print_cpu_time(&name, 50, || {
+            black_box(grid.downsample(black_box(&pts), &mut out));
+        });
+        g.bench_function(name, |b| {
             b.iter(|| grid.downsample(black_box(&pts), &mut out).output)
         });
     }
@@ -54,6 +63,9 @@ fn bench(c: &mut Criterion) {
         det.detect(&map, &pts, &mut dynamic).dynamic,
         pts.len()
     );
+    common::print_cpu_time("difference_detection", 10, || {
+        black_box(det.detect(&map, black_box(&pts), &mut dynamic));
+    });
     g.bench_function("difference_detection", |b| {
         b.iter(|| det.detect(&map, black_box(&pts), &mut dynamic).dynamic)
     });

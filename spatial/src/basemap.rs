@@ -129,16 +129,14 @@ pub struct DifferenceStats {
 /// Splits frames into static and dynamic points against a [`BaseMap`].
 #[derive(Clone, Copy, Debug)]
 pub struct DifferenceDetector {
-    radius_sq: f32,
+    radius: f32,
 }
 
 impl DifferenceDetector {
     /// A point is dynamic when no map point is within `radius` metres (a few voxel leaves
     /// plus the range noise); `None` for a non-positive radius.
     pub fn new(radius: f32) -> Option<Self> {
-        (radius.is_finite() && radius > 0.0).then_some(Self {
-            radius_sq: radius * radius,
-        })
+        (radius.is_finite() && radius > 0.0).then_some(Self { radius })
     }
 
     /// Appends the indices into `frame` of its dynamic points to `dynamic` (cleared first).
@@ -158,11 +156,7 @@ impl DifferenceDetector {
                 stats.non_finite += 1;
                 continue;
             }
-            let far = map
-                .cloud
-                .nearest(p)
-                .is_none_or(|(_, d2)| d2 > self.radius_sq);
-            if far {
+            if map.cloud.nearest_within(p, self.radius).is_none() {
                 dynamic.push(i as u32);
             }
         }

@@ -68,6 +68,20 @@ impl IndexedCloud {
         Some((n.item, n.distance))
     }
 
+    /// Nearest point to `q` within `radius`: (index, squared distance). The bound prunes the
+    /// search, several times faster than [`Self::nearest`] when most queries have no
+    /// neighbour that close (difference detection) or one nearby.
+    #[inline]
+    pub fn nearest_within(&self, q: &Point, radius: f32) -> Option<(u32, f32)> {
+        if self.points.is_empty() {
+            return None;
+        }
+        self.tree
+            .nearest_n_within::<SquaredEuclidean>(q, radius * radius, NonZero::<usize>::MIN, false)
+            .first()
+            .map(|n| (n.item, n.distance))
+    }
+
     /// Up to `k` nearest points to `q` (index, squared distance), in no particular order,
     /// into `out` (cleared first).
     pub fn knn_into(&self, q: &Point, k: NonZero<usize>, out: &mut Vec<(u32, f32)>) {
@@ -143,6 +157,11 @@ mod tests {
         let mut idx: Vec<u32> = knn.iter().map(|n| n.0).collect();
         idx.sort_unstable();
         assert_eq!(idx, vec![49, 50, 51]);
+        assert_eq!(
+            c.nearest_within(&[2.52, 0.0, 0.0], 0.05).map(|n| n.0),
+            Some(25)
+        );
+        assert_eq!(c.nearest_within(&[2.52, 0.5, 0.0], 0.3), None);
         let mut w = Vec::new();
         c.within_into(&[5.0, 0.0, 0.0], 0.25, &mut w);
         w.sort_unstable();
