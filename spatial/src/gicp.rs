@@ -5,7 +5,7 @@
 
 use std::num::NonZero;
 
-use nalgebra::{Isometry3, Matrix3, Matrix3x6, Matrix6, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 use thiserror::Error;
 
 use crate::cloud::{IndexedCloud, Point};
@@ -279,8 +279,12 @@ impl Gicp {
         let r = t.rotation.to_rotation_matrix().into_inner();
         let tr = t.translation.vector;
         let max_sq = (self.max_correspondence * self.max_correspondence) as f32;
-        let mut h = Matrix6::zeros();
-        let mut b = Vector6::zeros();
+        let rt = r.transpose();
+        // Blocks of H and b. In the source frame J = R [[p]x, -I], so with
+        // M' = R^T M R = (R^T C_t R + C_s)^-1 and r' = R^T r the blocks are [p]x^T M' [p]x,
+        // -[p]x^T M', M' and [p]x^T M' r', -M' r': a third fewer flops than the 3x6 form.
+        let (mut h_rr, mut h_rt, mut h_tt) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
+        let (mut b_r, mut b_t) = (Vector3::zeros(), Vector3::zeros());
         let mut error = 0.0;
         let mut sum = Vector3::zeros();
         let mut sum_sq = 0.0;
@@ -300,21 +304,31 @@ impl Gicp {
             ) else {
                 continue;
             };
-            let Some(m) = (ct + r * cs * r.transpose()).try_inverse() else {
+            let Some(m) = (rt * ct * r + cs).try_inverse() else {
                 continue;
             };
-            let res = to_vec(pt) - q;
-            let mut jac = Matrix3x6::zeros();
-            jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&(r * skew(&ps)));
-            jac.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-r));
-            let jtm = jac.transpose() * m;
-            h += jtm * jac;
-            b += jtm * res;
-            error += res.dot(&(m * res));
+            let res = rt * (to_vec(pt) - q);
+            let px = skew(&ps);
+            let a = px.transpose() * m;
+            let m_res = m * res;
+            h_rr += a * px;
+            h_rt -= a;
+            h_tt += m;
+            b_r += a * res;
+            b_t -= m_res;
+            error += res.dot(&m_res);
             sum += ps;
             sum_sq += ps.norm_squared();
             pairs.push((i as u32, j));
         }
+        let mut h = Matrix6::zeros();
+        h.fixed_view_mut::<3, 3>(0, 0).copy_from(&h_rr);
+        h.fixed_view_mut::<3, 3>(0, 3).copy_from(&h_rt);
+        h.fixed_view_mut::<3, 3>(3, 0).copy_from(&h_rt.transpose());
+        h.fixed_view_mut::<3, 3>(3, 3).copy_from(&h_tt);
+        let mut b = Vector6::zeros();
+        b.fixed_rows_mut::<3>(0).copy_from(&b_r);
+        b.fixed_rows_mut::<3>(3).copy_from(&b_t);
         let n = pairs.len().max(1) as f64;
         let centroid = sum / n;
         let spread = (sum_sq / n - centroid.norm_squared()).max(0.0).sqrt();
@@ -337,6 +351,7 @@ impl Gicp {
         pairs: &[(u32, u32)],
     ) -> f64 {
         let r = t.rotation.to_rotation_matrix().into_inner();
+        let rt = r.transpose();
         let tr = t.translation.vector;
         let mut error = 0.0;
         for &(i, j) in pairs {
@@ -348,10 +363,10 @@ impl Gicp {
             ) else {
                 continue;
             };
-            let Some(m) = (ct + r * cs * r.transpose()).try_inverse() else {
+            let Some(m) = (rt * ct * r + cs).try_inverse() else {
                 continue;
             };
-            let res = to_vec(pt) - (r * to_vec(ps) + tr);
+            let res = rt * (to_vec(pt) - (r * to_vec(ps) + tr));
             error += res.dot(&(m * res));
         }
         error
