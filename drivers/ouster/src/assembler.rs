@@ -7,7 +7,7 @@
 
 use std::collections::VecDeque;
 
-use crate::decode::{Scratch, write_packet};
+use crate::decode::write_packet;
 use crate::error::{FormatError, PacketError};
 use crate::format::PacketFormat;
 use crate::frame::LidarFrame;
@@ -79,7 +79,6 @@ pub struct FrameAssembler {
     ready: VecDeque<LidarFrame>,
     pool: Vec<LidarFrame>,
     mids: Vec<usize>,
-    scratch: Scratch,
     stats: AssemblerStats,
 }
 
@@ -117,7 +116,6 @@ impl FrameAssembler {
             ready: VecDeque::new(),
             pool: Vec::new(),
             mids: Vec::with_capacity(cpp),
-            scratch: Scratch::default(),
             stats: AssemblerStats::default(),
             fmt,
         })
@@ -316,13 +314,7 @@ impl FrameAssembler {
         if self.expected[slot] {
             b.received_expected += 1;
         }
-        write_packet(
-            packet,
-            &self.fmt,
-            &self.mids,
-            &mut b.frame,
-            &mut self.scratch,
-        );
+        write_packet(packet, &self.fmt, &self.mids, &mut b.frame);
         for &m in &self.mids {
             b.written[m] = true;
         }

@@ -1,28 +1,14 @@
-//! The hot path: copy one validated lidar packet's columns into a `LidarFrame`'s row-major
-//! arrays through the `PacketFormat` table. One generic kernel reads every profile: each
-//! field is a 4-byte load at its table offset, masked and scaled; only the presence of a
-//! second return is a compile-time switch.
+//! The hot path: one validated lidar packet's columns straight into a `LidarFrame`'s
+//! row-major arrays through the `PacketFormat` table. Known profiles and beam counts get the
+//! table's values as compile-time constants of the same kernel.
 
 use crate::format::{Field, PacketFormat, PixelLayout, pixel_layout};
 use crate::frame::LidarFrame;
 use crate::metadata::LidarProfile;
 
-/// Reusable per-packet staging tiles (row-major H x columns_per_packet per field).
-#[derive(Debug, Default)]
-pub(crate) struct Scratch {
-    u32s: Vec<u32>,
-    u16s: Vec<u16>,
-}
-
 /// Writes the pixel fields and per-column time/validity of `pkt` into `frame`.
 /// `pkt` has been size-checked against `fmt` and `mids` validated against the frame width.
-pub(crate) fn write_packet(
-    pkt: &[u8],
-    fmt: &PacketFormat,
-    mids: &[usize],
-    frame: &mut LidarFrame,
-    scratch: &mut Scratch,
-) {
+pub(crate) fn write_packet(pkt: &[u8], fmt: &PacketFormat, mids: &[usize], frame: &mut LidarFrame) {
     let cl = &fmt.column;
     for (c, &mid) in mids.iter().enumerate() {
         let base = fmt.column_offset(c);
@@ -34,7 +20,7 @@ pub(crate) fn write_packet(
             *valid = cl.status.read(pkt, base) & 1 == 1;
         }
     }
-    if !fused(pkt, fmt, mids, frame, scratch) {
+    if !fused(pkt, fmt, mids, frame, true) {
         per_pixel(pkt, fmt, mids, frame);
     }
 }
@@ -70,6 +56,27 @@ fn per_pixel(pkt: &[u8], fmt: &PacketFormat, mids: &[usize], frame: &mut LidarFr
             put(&mut frame.signal2, i, p.signal2, pkt, b);
         }
     }
+}
+
+/// Field indices of a `Reader`, in `PixelLayout` order.
+const RANGE: usize = 0;
+const REFL: usize = 1;
+const NIR: usize = 2;
+const SIGNAL: usize = 3;
+const RANGE2: usize = 4;
+const REFL2: usize = 5;
+const SIGNAL2: usize = 6;
+
+/// Reads one field of a pixel; absent fields read as 0.
+trait Reader {
+    /// Bytes from a pixel's start that a read of any field may touch.
+    fn reach(&self) -> usize;
+
+    /// Field `F` of the pixel starting at `buf[at]`.
+    ///
+    /// # Safety
+    /// `at + self.reach() <= buf.len()`.
+    unsafe fn get<const F: usize>(&self, buf: &[u8], at: usize) -> u32;
 }
 
 /// A field as a 32-bit load: `(u32 at offset & mask) * 2^upshift`. Every field is at most
@@ -108,67 +115,93 @@ impl Load {
             scale: 0,
         }
     }
+}
 
-    /// The field of the pixel starting at `buf[at]`.
-    ///
-    /// # Safety
-    /// `at + self.offset + 4 <= buf.len()`.
+/// The table's fields with runtime values, in `PixelLayout` order.
+struct Loads([Load; 7]);
+
+impl Reader for Loads {
+    fn reach(&self) -> usize {
+        self.0.iter().map(|l| l.offset + 4).max().unwrap_or(4)
+    }
+
     #[inline(always)]
-    unsafe fn get_at(&self, buf: &[u8], at: usize) -> u32 {
-        // SAFETY: in bounds by the caller's contract; `read_unaligned` has no alignment need.
+    unsafe fn get<const F: usize>(&self, buf: &[u8], at: usize) -> u32 {
+        let l = &self.0[F];
+        // SAFETY: `at + l.offset + 4 <= at + reach <= buf.len()` by the caller's contract;
+        // `read_unaligned` has no alignment need.
         let raw = unsafe {
             buf.as_ptr()
-                .add(at + self.offset)
+                .add(at + l.offset)
                 .cast::<[u8; 4]>()
                 .read_unaligned()
         };
-        (u32::from_le_bytes(raw) & self.mask).wrapping_mul(self.scale)
+        (u32::from_le_bytes(raw) & l.mask).wrapping_mul(l.scale)
     }
 }
 
-struct Loads {
-    range: Load,
-    refl: Load,
-    nir: Load,
-    signal: Load,
-    range2: Load,
-    refl2: Load,
-    sig2: Load,
+/// The table of a known profile as compile-time constants (fields packed by `pack`), so
+/// masks, widths and offsets fold into the instructions.
+struct Const<
+    const R: u32,
+    const F: u32,
+    const NI: u32,
+    const S: u32,
+    const R2: u32,
+    const F2: u32,
+    const S2: u32,
+>;
+
+impl<
+    const R: u32,
+    const F: u32,
+    const NI: u32,
+    const S: u32,
+    const R2: u32,
+    const F2: u32,
+    const S2: u32,
+> Reader for Const<R, F, NI, S, R2, F2, S2>
+{
+    fn reach(&self) -> usize {
+        let end = |d: u32| ((d & 0xFF) + ((d >> 8) & 0xF)) as usize;
+        [R, F, NI, S, R2, F2, S2]
+            .into_iter()
+            .map(end)
+            .max()
+            .unwrap_or(0)
+    }
+
+    #[inline(always)]
+    unsafe fn get<const FIELD: usize>(&self, buf: &[u8], at: usize) -> u32 {
+        let d = match FIELD {
+            RANGE => R,
+            REFL => F,
+            NIR => NI,
+            SIGNAL => S,
+            RANGE2 => R2,
+            REFL2 => F2,
+            _ => S2,
+        };
+        // SAFETY: the field ends within `reach` of `at`, which is in bounds by the caller's
+        // contract.
+        unsafe { get_packed(d, buf, at) }
+    }
 }
 
-struct Tiles<'a> {
-    range: &'a mut [u32],
-    refl: &'a mut [u16],
-    nir: &'a mut [u16],
-    signal: &'a mut [u16],
-    range2: &'a mut [u32],
-    refl2: &'a mut [u16],
-    sig2: &'a mut [u16],
-}
+/// 16 columns per packet in every firmware: a run of a block is a fixed-size vector.
+const BLOCK: usize = 16;
 
-/// All pixel fields in one pass over the packet in memory order (column by column, pixel by
-/// pixel, which the hardware prefetcher streams), into per-field row-major tiles of H x n
-/// that stay in L1; then each tile row goes to its image row as one contiguous run. Writing
-/// the image column by column instead strides a whole image row per pixel (cache-set
-/// aliasing and a TLB miss each). Returns false, writing nothing, when the packet's columns
-/// are not consecutive in the frame or the table has a field the one-load form cannot read.
+/// All pixel fields of a packet whose columns are consecutive in the frame, written row by
+/// row: for each row, the packet's columns are one contiguous run per channel (one cache
+/// line of range), each value read from the packet and stored once, with no staging copy.
+/// Writing column by column instead strides a whole image row per pixel. Returns false,
+/// writing nothing, when the columns are not consecutive or the table has a field the
+/// one-load form cannot read. `specialise` false skips the compile-time tables (tests).
 fn fused(
     pkt: &[u8],
     fmt: &PacketFormat,
     mids: &[usize],
     frame: &mut LidarFrame,
-    t: &mut Scratch,
-) -> bool {
-    fused_with(pkt, fmt, mids, frame, t, true)
-}
-
-/// `fused`, optionally without the compile-time specialisations (tests compare the two).
-fn fused_with(
-    pkt: &[u8],
-    fmt: &PacketFormat,
-    mids: &[usize],
-    frame: &mut LidarFrame,
-    t: &mut Scratch,
     specialise: bool,
 ) -> bool {
     let (h, ps, w) = (fmt.pixels_per_column, fmt.pixel_size, fmt.columns_per_frame);
@@ -203,132 +236,137 @@ fn fused_with(
         && frame.signal.len() == npx
         && (!dual || (frame.range2_mm.len() == npx && frame.reflectivity2.len() == npx))
         && (!has_signal2 || frame.signal2.len() == npx);
-    if !sizes_ok || fmt.pixel_offset(n - 1, h - 1) + ps + 3 > pkt.len() {
+    if !sizes_ok || n != fmt.columns_per_packet {
         return false;
     }
-    let loads = Loads {
-        range: Load::new(p.range),
-        refl: Load::new(p.reflectivity),
-        nir: Load::new(p.near_ir),
-        signal: p.signal.map_or(Load::none(), Load::new),
-        range2: p.range2.map_or(Load::none(), Load::new),
-        refl2: p.reflectivity2.map_or(Load::none(), Load::new),
-        sig2: p.signal2.map_or(Load::none(), Load::new),
+    let out = Out {
+        m0,
+        has_signal2,
+        frame,
     };
-    let tile = n * h;
-    t.u32s.resize(2 * tile, 0);
-    t.u16s.resize(5 * tile, 0);
-    let (range, range2) = t.u32s.split_at_mut(tile);
-    let (refl, rest) = t.u16s.split_at_mut(tile);
-    let (nir, rest) = rest.split_at_mut(tile);
-    let (signal, rest) = rest.split_at_mut(tile);
-    let (refl2, sig2) = rest.split_at_mut(tile);
-    let mut tiles = Tiles {
-        range,
-        refl,
-        nir,
-        signal,
-        range2,
-        refl2,
-        sig2,
-    };
-    // Constant pixel size and packet width let the compiler fold the strides; other shapes
-    // take the same kernel with runtime strides.
-    // The table's values for the known profiles become compile-time constants of the same
-    // kernel (so masks, widths and offsets fold into the instructions); any other table takes
-    // the kernel with runtime values.
+    // With the column size a constant too (one instance per usual beam count), every
+    // pixel address is one base register plus an immediate.
     macro_rules! constant {
-        ($d:ident, $dual:literal, $ps:literal) => {
-            fill_const::<
-                $dual,
-                $ps,
-                { $d[0] },
-                { $d[1] },
-                { $d[2] },
-                { $d[3] },
-                { $d[4] },
-                { $d[5] },
-                { $d[6] },
-            >(pkt, fmt, &mut tiles)
-        };
+        ($d:ident, $dual:literal, $legacy:literal, $ps:literal) => {{
+            macro_rules! with_col {
+                ($col:expr) => {
+                    rows::<$dual, BLOCK, { $col }, _>(
+                        pkt,
+                        fmt,
+                        &Const::<
+                            { $d[0] },
+                            { $d[1] },
+                            { $d[2] },
+                            { $d[3] },
+                            { $d[4] },
+                            { $d[5] },
+                            { $d[6] },
+                        >,
+                        out,
+                    )
+                };
+            }
+            match h {
+                16 => with_col!(column_bytes($legacy, 16, $ps)),
+                32 => with_col!(column_bytes($legacy, 32, $ps)),
+                64 => with_col!(column_bytes($legacy, 64, $ps)),
+                128 => with_col!(column_bytes($legacy, 128, $ps)),
+                _ => with_col!(0),
+            }
+        }};
     }
     let layout = if specialise { packed(p) } else { [u32::MAX; 7] };
-    let filled = match (ps, n, layout) {
-        (12, 16, LEGACY) => constant!(LEGACY, false, 12),
-        (12, 16, RNG19) => constant!(RNG19, false, 12),
-        (16, 16, RNG19_DUAL) => constant!(RNG19_DUAL, true, 16),
-        (4, 16, RNG15) => constant!(RNG15, false, 4),
-        (8, 16, RNG15_DUAL) => constant!(RNG15_DUAL, true, 8),
-        _ if dual => fill_tiles::<true, 0, 0>(pkt, fmt, &loads, &mut tiles),
-        _ => fill_tiles::<false, 0, 0>(pkt, fmt, &loads, &mut tiles),
-    };
-    if !filled {
-        return false;
-    }
-    rows_out(tiles.range, n, w, m0, &mut frame.range_mm);
-    rows_out(tiles.refl, n, w, m0, &mut frame.reflectivity);
-    rows_out(tiles.nir, n, w, m0, &mut frame.near_ir);
-    rows_out(tiles.signal, n, w, m0, &mut frame.signal);
-    if dual {
-        rows_out(tiles.range2, n, w, m0, &mut frame.range2_mm);
-        rows_out(tiles.refl2, n, w, m0, &mut frame.reflectivity2);
-        if has_signal2 {
-            rows_out(tiles.sig2, n, w, m0, &mut frame.signal2);
+    match (ps, n, layout) {
+        (12, BLOCK, LEGACY) => constant!(LEGACY, false, true, 12),
+        (12, BLOCK, RNG19) => constant!(RNG19, false, false, 12),
+        (16, BLOCK, RNG19_DUAL) => constant!(RNG19_DUAL, true, false, 16),
+        (4, BLOCK, RNG15) => constant!(RNG15, false, false, 4),
+        (8, BLOCK, RNG15_DUAL) => constant!(RNG15_DUAL, true, false, 8),
+        _ => {
+            let load = |f: Option<Field>| f.map_or(Load::none(), Load::new);
+            let loads = Loads(fields.map(load));
+            if dual {
+                rows::<true, 0, 0, _>(pkt, fmt, &loads, out)
+            } else {
+                rows::<false, 0, 0, _>(pkt, fmt, &loads, out)
+            }
         }
     }
-    true
 }
 
-/// Stage 1 of `fused`: the packet in memory order into the row-major tiles (index
-/// row * n + col). `DUAL` selects whether second-return fields exist; `PS` and `N` are the
-/// pixel size and columns per packet when known at compile time (0 = read from `fmt`).
+/// Where `rows` writes: the frame, from column `m0`.
+struct Out<'a> {
+    m0: usize,
+    has_signal2: bool,
+    frame: &'a mut LidarFrame,
+}
+
+/// Bytes of one column: header, `h` pixels, LEGACY status word (as `PacketFormat::new`).
+const fn column_bytes(legacy: bool, h: usize, pixel_size: usize) -> usize {
+    if legacy {
+        16 + h * pixel_size + 4
+    } else {
+        12 + h * pixel_size
+    }
+}
+
+/// The kernel of `fused`. `DUAL` selects whether second-return fields exist; `N` and `COL`
+/// are the columns per packet and the column size in bytes when known at compile time
+/// (0 = read from `fmt`; a constant that differs from `fmt` declines the packet).
 #[inline(always)]
-fn fill_tiles<const DUAL: bool, const PS: usize, const N: usize>(
+fn rows<const DUAL: bool, const N: usize, const COL: usize, Rd: Reader>(
     pkt: &[u8],
     fmt: &PacketFormat,
-    l: &Loads,
-    t: &mut Tiles<'_>,
+    rd: &Rd,
+    out: Out<'_>,
 ) -> bool {
-    let h = fmt.pixels_per_column;
-    let ps = if PS == 0 { fmt.pixel_size } else { PS };
+    let (h, ps, w) = (fmt.pixels_per_column, fmt.pixel_size, fmt.columns_per_frame);
     let n = if N == 0 { fmt.columns_per_packet } else { N };
-    let tile = n * h;
-    if ps != fmt.pixel_size
-        || n != fmt.columns_per_packet
-        || t.range.len() < tile
-        || t.refl.len() < tile
-        || t.nir.len() < tile
-        || t.signal.len() < tile
-        || (DUAL && (t.range2.len() < tile || t.refl2.len() < tile || t.sig2.len() < tile))
-        || fmt.pixel_offset(n.saturating_sub(1), h.saturating_sub(1)) + ps + 3 > pkt.len()
-        || [l.range, l.refl, l.nir, l.signal, l.range2, l.refl2, l.sig2]
-            .iter()
-            .any(|f| f.offset >= ps)
+    let col = if COL == 0 { fmt.column_size } else { COL };
+    if n != fmt.columns_per_packet
+        || col != fmt.column_size
+        || n == 0
+        || h == 0
+        || rd.reach() > ps + 3
+        || fmt.pixel_offset(n - 1, h - 1) + rd.reach() > pkt.len()
     {
         return false;
     }
-    for c in 0..n {
-        let start = fmt.pixel_offset(c, 0);
-        // h pixels plus the 3 bytes a 4-byte load of the last field may reach past them.
-        let Some(col) = pkt.get(start..start + h * ps + 3) else {
-            return false;
-        };
+    let Out {
+        m0,
+        has_signal2,
+        frame: f,
+    } = out;
+    // Blocks counted rather than stepped, so with a constant `N` the block count, `c0` and
+    // `k` are constants and each run is a fixed-size store.
+    for block in 0..n.div_ceil(BLOCK) {
+        let c0 = block * BLOCK;
+        let k = (n - c0).min(BLOCK);
+        let first = fmt.pixel_offset(c0, 0);
+        let col0 = m0 + c0;
         for row in 0..h {
-            let at = row * ps;
-            let i = row * n + c;
-            // SAFETY: `col` holds h * ps + 3 bytes and every field offset is < ps (checked
-            // above), so each 4-byte load at `at + offset` lies inside `col`; `i` <
-            // n * h <= every tile's length (checked above). Unchecked because the bounds
-            // checks of safe indexing (8 per pixel) were half of this loop's cost.
+            let g = Gather {
+                rd,
+                pkt,
+                base: first + row * ps,
+                col,
+                k,
+            };
+            let at = row * w + col0;
+            // SAFETY (every `fill`): for c < k <= n and row < h, `base + c * col` is the
+            // start of pixel (c0 + c, row), at most `pixel_offset(n - 1, h - 1)`, and a read
+            // reaches at most `reach` bytes past it, which is within `pkt` (checked above).
             unsafe {
-                *t.range.get_unchecked_mut(i) = l.range.get_at(col, at);
-                *t.refl.get_unchecked_mut(i) = l.refl.get_at(col, at) as u16;
-                *t.nir.get_unchecked_mut(i) = l.nir.get_at(col, at) as u16;
-                *t.signal.get_unchecked_mut(i) = l.signal.get_at(col, at) as u16;
+                g.fill::<RANGE, _>(&mut f.range_mm, at);
+                g.fill::<REFL, _>(&mut f.reflectivity, at);
+                g.fill::<NIR, _>(&mut f.near_ir, at);
+                g.fill::<SIGNAL, _>(&mut f.signal, at);
                 if DUAL {
-                    *t.range2.get_unchecked_mut(i) = l.range2.get_at(col, at);
-                    *t.refl2.get_unchecked_mut(i) = l.refl2.get_at(col, at) as u16;
-                    *t.sig2.get_unchecked_mut(i) = l.sig2.get_at(col, at) as u16;
+                    g.fill::<RANGE2, _>(&mut f.range2_mm, at);
+                    g.fill::<REFL2, _>(&mut f.reflectivity2, at);
+                    if has_signal2 {
+                        g.fill::<SIGNAL2, _>(&mut f.signal2, at);
+                    }
                 }
             }
         }
@@ -336,20 +374,50 @@ fn fill_tiles<const DUAL: bool, const PS: usize, const N: usize>(
     true
 }
 
-/// Stage 2 of `fused`: tile rows into image rows.
-fn rows_out<T: Copy>(tile: &[T], n: usize, w: usize, m0: usize, dst: &mut [T]) {
-    const RUN: usize = 16;
-    for (src, out) in tile.chunks_exact(n).zip(dst.chunks_exact_mut(w)) {
-        let out = &mut out[m0..m0 + n];
-        // 16 columns per packet in every firmware: a fixed-size copy is a few vector moves
-        // instead of a memmove call per row.
-        match (
-            <&mut [T; RUN]>::try_from(&mut *out),
-            <&[T; RUN]>::try_from(src),
-        ) {
-            (Ok(o), Ok(s)) => *o = *s,
-            _ => out.copy_from_slice(src),
+/// One row of a block: the pixels starting at `base + c * col` for c < k.
+struct Gather<'a, Rd> {
+    rd: &'a Rd,
+    pkt: &'a [u8],
+    base: usize,
+    col: usize,
+    k: usize,
+}
+
+impl<Rd: Reader> Gather<'_, Rd> {
+    /// Field `F` of the row's pixels into `dst[at..at + k]` (one contiguous run; nothing if
+    /// it does not fit, which the caller's size checks rule out).
+    ///
+    /// # Safety
+    /// `base + c * col + rd.reach() <= pkt.len()` for every c < k.
+    #[inline(always)]
+    unsafe fn fill<const F: usize, T: FromRaw>(&self, dst: &mut [T], at: usize) {
+        let Some(run) = dst.get_mut(at..at + self.k) else {
+            return;
+        };
+        for (c, v) in run.iter_mut().enumerate() {
+            // SAFETY: by this function's contract.
+            *v = T::from_raw(unsafe { self.rd.get::<F>(self.pkt, self.base + c * self.col) });
         }
+    }
+}
+
+/// A channel's element type from a field read as u32 (16-bit channels keep the low bits;
+/// the field widths guarantee the value fits).
+trait FromRaw {
+    fn from_raw(v: u32) -> Self;
+}
+
+impl FromRaw for u32 {
+    #[inline(always)]
+    fn from_raw(v: u32) -> u32 {
+        v
+    }
+}
+
+impl FromRaw for u16 {
+    #[inline(always)]
+    fn from_raw(v: u32) -> u16 {
+        v as u16
     }
 }
 
@@ -391,19 +459,23 @@ const RNG15: [u32; 7] = packed(&pixel_layout(LidarProfile::Rng15Rfl8Nir8));
 /// Also the FUSA profile's layout (identical pixels, different header).
 const RNG15_DUAL: [u32; 7] = packed(&pixel_layout(LidarProfile::Rng15Rfl8Nir8Dual));
 
-/// Field `D` (packed) of the pixel at `col[at..]`, read with its exact width.
+/// Field `d` (packed by `pack`; 0 = absent, reads 0) of the pixel at `buf[at..]`, read with
+/// its exact width. Inlined with a constant `d`, everything but the load folds away.
 ///
 /// # Safety
-/// `at + offset + width <= col.len()`.
+/// `at + offset + width <= buf.len()`.
 #[inline(always)]
-unsafe fn get_const<const D: u32>(col: &[u8], at: usize) -> u32 {
-    let off = (D & 0xFF) as usize;
-    let width = (D >> 8) & 0xF;
-    let up = (D >> 12) & 0xF;
-    let bits = (D >> 16) & 0x3F;
+unsafe fn get_packed(d: u32, buf: &[u8], at: usize) -> u32 {
+    if d == 0 {
+        return 0;
+    }
+    let off = (d & 0xFF) as usize;
+    let width = (d >> 8) & 0xF;
+    let up = (d >> 12) & 0xF;
+    let bits = (d >> 16) & 0x3F;
     // SAFETY: in bounds by the caller's contract; unaligned reads of plain bytes.
     let raw = unsafe {
-        let p = col.as_ptr().add(at + off);
+        let p = buf.as_ptr().add(at + off);
         match width {
             1 => u32::from(p.read()),
             2 => u32::from(u16::from_le_bytes(p.cast::<[u8; 2]>().read_unaligned())),
@@ -422,125 +494,58 @@ unsafe fn get_const<const D: u32>(col: &[u8], at: usize) -> u32 {
     masked << up
 }
 
-/// Stage 1 of `fused` for a table known at compile time: the same loop as `fill_tiles`
-/// with every field's offset, width, mask and unit as constants; 16 columns per packet.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn fill_const<
-    const DUAL: bool,
-    const PS: usize,
-    const R: u32,
-    const F: u32,
-    const NI: u32,
-    const S: u32,
-    const R2: u32,
-    const F2: u32,
-    const S2: u32,
->(
-    pkt: &[u8],
-    fmt: &PacketFormat,
-    t: &mut Tiles<'_>,
-) -> bool {
-    const N: usize = 16;
-    let h = fmt.pixels_per_column;
-    let tile = N * h;
-    let end = |d: u32| ((d & 0xFF) + ((d >> 8) & 0xF)) as usize;
-    let fields_fit = [R, F, NI, S, R2, F2, S2].iter().all(|&d| end(d) <= PS);
-    if PS != fmt.pixel_size
-        || N != fmt.columns_per_packet
-        || !fields_fit
-        || t.range.len() < tile
-        || t.refl.len() < tile
-        || t.nir.len() < tile
-        || t.signal.len() < tile
-        || (DUAL && (t.range2.len() < tile || t.refl2.len() < tile || t.sig2.len() < tile))
-    {
-        return false;
-    }
-    for c in 0..N {
-        let start = fmt.pixel_offset(c, 0);
-        let Some(col) = pkt.get(start..start + h * PS) else {
-            return false;
-        };
-        for row in 0..h {
-            let at = row * PS;
-            let i = row * N + c;
-            // SAFETY: `col` holds h * PS bytes and every field ends within its PS-byte pixel
-            // (`fields_fit`), so each read lies inside `col`; `i` < N * h <= every tile's
-            // length (checked above).
-            unsafe {
-                *t.range.get_unchecked_mut(i) = get_const::<R>(col, at);
-                *t.refl.get_unchecked_mut(i) = get_const::<F>(col, at) as u16;
-                *t.nir.get_unchecked_mut(i) = get_const::<NI>(col, at) as u16;
-                *t.signal.get_unchecked_mut(i) = if S == 0 {
-                    0
-                } else {
-                    get_const::<S>(col, at) as u16
-                };
-                if DUAL {
-                    *t.range2.get_unchecked_mut(i) = get_const::<R2>(col, at);
-                    *t.refl2.get_unchecked_mut(i) = get_const::<F2>(col, at) as u16;
-                    *t.sig2.get_unchecked_mut(i) = if S2 == 0 {
-                        0
-                    } else {
-                        get_const::<S2>(col, at) as u16
-                    };
-                }
-            }
-        }
-    }
-    true
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::metadata::{LidarMode, SensorInfo};
     use crate::packet::{ColumnRepr, HeaderRepr, PixelRepr};
 
-    /// The runtime-table kernel, the constant kernels and the per-pixel reference path give
-    /// the same frame for every profile.
+    /// The constant kernels (every profile, each beam count with a constant column size and
+    /// one without), the runtime-table kernel and the per-pixel reference path give the same
+    /// frame.
     #[test]
     fn all_kernels_agree() {
         let mode = LidarMode {
             columns: 256,
             fps: 10,
         };
-        for profile in LidarProfile::ALL {
-            let info = SensorInfo::os1(8, mode, profile).build().unwrap();
-            let fmt = PacketFormat::new(&info).unwrap();
-            let cols: Vec<ColumnRepr> = (0..16)
-                .map(|c| ColumnRepr {
-                    timestamp_ns: c,
-                    measurement_id: 32 + c as u16,
-                    valid: true,
-                })
-                .collect();
-            let px: Vec<PixelRepr> = (0..16 * 8u32)
-                .map(|i| PixelRepr {
-                    range_mm: i * 4099 % 500_000,
-                    reflectivity: (i * 7 % 256) as u16,
-                    signal: (i * 13) as u16,
-                    near_ir: (i * 17 % 4000) as u16,
-                    range2_mm: i * 31 % 200_000,
-                    reflectivity2: (i % 256) as u16,
-                    signal2: (i * 3) as u16,
-                })
-                .collect();
-            let mut pkt = vec![0u8; fmt.lidar_packet_size()];
-            fmt.emit_lidar(&HeaderRepr::default(), &cols, &px, &mut pkt)
-                .unwrap();
-            let mids: Vec<usize> = (32..48).collect();
-            let mut t = Scratch::default();
-            let mut a = LidarFrame::new(&fmt);
-            let mut b = LidarFrame::new(&fmt);
-            let mut c = LidarFrame::new(&fmt);
-            assert!(fused_with(&pkt, &fmt, &mids, &mut a, &mut t, true));
-            assert!(fused_with(&pkt, &fmt, &mids, &mut b, &mut t, false));
-            per_pixel(&pkt, &fmt, &mids, &mut c);
-            assert_eq!(a, b, "{profile:?}");
-            assert_eq!(a, c, "{profile:?}");
-            assert!(a.range_mm.iter().any(|&r| r != 0));
+        for h in [8, 16, 32, 64, 128] {
+            for profile in LidarProfile::ALL {
+                let info = SensorInfo::os1(h, mode, profile).build().unwrap();
+                let fmt = PacketFormat::new(&info).unwrap();
+                let cols: Vec<ColumnRepr> = (0..16)
+                    .map(|c| ColumnRepr {
+                        timestamp_ns: c,
+                        measurement_id: 32 + c as u16,
+                        valid: true,
+                    })
+                    .collect();
+                let px: Vec<PixelRepr> = (0..16 * h as u32)
+                    .map(|i| PixelRepr {
+                        range_mm: i * 4099 % 500_000,
+                        reflectivity: (i * 7 % 256) as u16,
+                        signal: (i * 13) as u16,
+                        near_ir: (i * 17 % 4000) as u16,
+                        range2_mm: i * 31 % 200_000,
+                        reflectivity2: (i % 256) as u16,
+                        signal2: (i * 3) as u16,
+                    })
+                    .collect();
+                let mut pkt = vec![0u8; fmt.lidar_packet_size()];
+                fmt.emit_lidar(&HeaderRepr::default(), &cols, &px, &mut pkt)
+                    .unwrap();
+                let mids: Vec<usize> = (32..48).collect();
+                let mut a = LidarFrame::new(&fmt);
+                let mut b = LidarFrame::new(&fmt);
+                let mut c = LidarFrame::new(&fmt);
+                assert!(fused(&pkt, &fmt, &mids, &mut a, true));
+                assert!(fused(&pkt, &fmt, &mids, &mut b, false));
+                per_pixel(&pkt, &fmt, &mids, &mut c);
+                assert_eq!(a, b, "{profile:?} h {h}");
+                assert_eq!(a, c, "{profile:?} h {h}");
+                assert!(a.range_mm.iter().any(|&r| r != 0));
+                assert!(a.near_ir.iter().any(|&r| r != 0));
+            }
         }
     }
 }
