@@ -120,6 +120,26 @@ impl XyzLut {
     /// sensor frame; NaN where range == 0. Works for either return (range or range2).
     /// Only whole rows present in all four slices (and in the table) are written.
     pub fn compute(&self, range_mm: &[u32], x: &mut [f32], y: &mut [f32], z: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { self.compute_avx2(range_mm, x, y, z) };
+            return;
+        }
+        self.compute_rows(range_mm, x, y, z);
+    }
+
+    /// `compute_rows` with 8-wide vectors where the CPU has them (the build targets baseline
+    /// x86-64, whose SSE2 gives 4). The same operations in the same order, no FMA
+    /// contraction, so the points are bit for bit those of the SSE2 path.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn compute_avx2(&self, range_mm: &[u32], x: &mut [f32], y: &mut [f32], z: &mut [f32]) {
+        self.compute_rows(range_mm, x, y, z);
+    }
+
+    #[inline(always)]
+    fn compute_rows(&self, range_mm: &[u32], x: &mut [f32], y: &mut [f32], z: &mut [f32]) {
         let w = self.width;
         let rows = range_mm.len().min(x.len()).min(y.len()).min(z.len()) / w;
         let rows = rows.min(self.height);
@@ -152,7 +172,7 @@ impl XyzLut {
 /// One image row, all three axes per point: the range is converted once and the column's
 /// cos/sin are shared by the axes. Straight-line multiply-adds and a select over
 /// equal-length slices, which the compiler vectorises.
-#[inline]
+#[inline(always)]
 fn compute_row(
     range: &[u32],
     [xo, yo, zo]: [&mut [f32]; 3],
@@ -180,5 +200,40 @@ fn compute_row(
         xo[v] = f32::from_bits(x.to_bits() | nan);
         yo[v] = f32::from_bits(y.to_bits() | nan);
         zo[v] = f32::from_bits(z.to_bits() | nan);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metadata::{LidarMode, LidarProfile};
+
+    /// The dispatching `compute` (AVX2 where the CPU has it) and the baseline path give the
+    /// same bits, so the output does not depend on the machine.
+    #[test]
+    fn vector_widths_agree_bit_for_bit() {
+        let mode = LidarMode {
+            columns: 512,
+            fps: 10,
+        };
+        let info = SensorInfo::os1(32, mode, LidarProfile::Rng19Rfl8Sig16Nir16)
+            .build()
+            .unwrap();
+        let lut = XyzLut::new(&info);
+        let n = 32 * 512;
+        let range: Vec<u32> = (0..n as u32)
+            .map(|i| if i % 7 == 0 { 0 } else { i * 7919 % 300_000 })
+            .collect();
+        let mut a = [vec![0f32; n], vec![0f32; n], vec![0f32; n]];
+        let mut b = a.clone();
+        let [ax, ay, az] = &mut a;
+        lut.compute(&range, ax, ay, az);
+        let [bx, by, bz] = &mut b;
+        lut.compute_rows(&range, bx, by, bz);
+        for (p, q) in a.iter().zip(&b) {
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(p), bits(q));
+        }
+        assert!(a[0].iter().any(|v| !v.is_nan()) && a[0][0].is_nan());
     }
 }
