@@ -1,7 +1,9 @@
 //! Ouster decode + XYZ of one OS-2-128-U1 frame (128 x 1024 RNG19, 64 packets already in
 //! RAM): push every packet into a `FrameAssembler`, pop the frame, compute XYZ into reused
 //! buffers, recycle the frame. Baseline: memcpy of the same packet bytes. Both report
-//! Throughput::Elements(128 * 1024) so criterion's points/s figures compare directly.
+//! Throughput::Elements(128 * 1024) so criterion's points/s figures compare directly. In wall
+//! time (`ouster_decode`) and thread CPU time (`ouster_decode_cpu`, robust to other
+//! processes taking the core on a shared machine).
 //!
 //! Data: $TWINFUSE_SHARED_DATA/ouster (default ../shared/data relative to the repo); if the
 //! capture is absent, prints a message and benchmarks nothing.
@@ -9,9 +11,14 @@
 use std::hint::black_box;
 use std::path::PathBuf;
 
+use criterion::measurement::Measurement;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pcap_file::pcap::PcapReader;
 use twinfuse_ouster::{FrameAssembler, SensorInfo, XyzLut};
+
+#[path = "support/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::ThreadCpuTime;
 
 const STEM: &str = "OS-2-128-U1_v2.3.0_1024x10";
 
@@ -46,7 +53,15 @@ fn udp_payloads(path: &PathBuf) -> Vec<Vec<u8>> {
     out
 }
 
-fn bench(c: &mut Criterion) {
+fn wall(c: &mut Criterion) {
+    bench(c, "ouster_decode");
+}
+
+fn cpu(c: &mut Criterion<ThreadCpuTime>) {
+    bench(c, "ouster_decode_cpu");
+}
+
+fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let dir = data_dir();
     let (pcap, meta) = (
         dir.join(format!("{STEM}.pcap")),
@@ -82,7 +97,7 @@ fn bench(c: &mut Criterion) {
     // repeated frame_id as late, so each iteration stamps the next one (bytes 2-3 of the
     // STANDARD header; this capture's footer is the FW 2.3 filler, no CRC to redo).
     let mut frame_id = 0u16;
-    let mut g = c.benchmark_group("ouster_decode");
+    let mut g = c.benchmark_group(group);
     g.throughput(Throughput::Elements(points as u64));
     g.bench_function("assemble_xyz_os2_128x1024", |b| {
         b.iter(|| {
@@ -126,5 +141,10 @@ fn next_frame(packets: &mut [Vec<u8>], frame_id: &mut u16) {
     }
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+criterion_group!(wall_time, wall);
+criterion_group! {
+    name = cpu_time;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = cpu
+}
+criterion_main!(wall_time, cpu_time);
