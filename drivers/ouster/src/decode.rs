@@ -188,7 +188,7 @@ impl<
     }
 }
 
-/// 16 columns per packet in every firmware: a run of a block is a fixed-size vector.
+/// 16 columns per packet in every firmware: the kernel works in blocks of that many columns.
 const BLOCK: usize = 16;
 
 /// All pixel fields of a packet whose columns are consecutive in the frame, written row by
