@@ -46,6 +46,13 @@ enum Command {
         /// Machine-readable output (docs/INSPECT.md).
         #[arg(long)]
         json: bool,
+        /// The capture (pcap, pcapng, .lvx) holds a Livox device of this model
+        /// (avia, horizon, tele15, mid40, mid70); no metadata is needed then.
+        #[arg(long)]
+        livox: Option<String>,
+        /// Host data port of the Livox device (default 56001).
+        #[arg(long)]
+        livox_port: Option<u16>,
     },
     /// Replay captures through the daemon's processing path into the configured sinks.
     Replay {
@@ -90,7 +97,9 @@ pub fn run(cli: Cli) -> Result<()> {
             capture,
             metadata,
             json,
-        } => cmd_inspect(&capture, metadata, json),
+            livox,
+            livox_port,
+        } => cmd_inspect(&capture, metadata, json, livox.map(|m| (m, livox_port))),
         Command::Replay {
             config,
             captures,
@@ -104,8 +113,13 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn cmd_inspect(capture: &Path, mut metadata: Vec<PathBuf>, json: bool) -> Result<()> {
-    if metadata.is_empty() {
+fn cmd_inspect(
+    capture: &Path,
+    mut metadata: Vec<PathBuf>,
+    json: bool,
+    livox: Option<(String, Option<u16>)>,
+) -> Result<()> {
+    if metadata.is_empty() && livox.is_none() {
         let guess = capture.with_extension("json");
         if !guess.exists() {
             bail!(
@@ -116,7 +130,12 @@ fn cmd_inspect(capture: &Path, mut metadata: Vec<PathBuf>, json: bool) -> Result
         }
         metadata.push(guess);
     }
-    let cfg = config_for_metadata(&metadata);
+    let mut cfg = config_for_metadata(&metadata);
+    if let Some((model, port)) = livox {
+        cfg.sensors.push(twinfuse::pipeline::inspect::livox_sensor(
+            capture, &model, port,
+        )?);
+    }
     let setups = load_sensors(&cfg, false)?;
     let report = inspect(&cfg, &setups, &[capture.to_owned()])?;
     let text = if json {

@@ -3,6 +3,7 @@
 //! e.g. `sensor[1].extrinsic.rpy_deg`, so a wrong config is fixed in one look.
 
 mod extrinsic;
+mod livox;
 mod validate;
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
@@ -11,6 +12,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 pub use extrinsic::Extrinsic;
+pub use livox::{LivoxConfig, LivoxModel};
 
 /// A config error that names the file and the key (or the TOML position).
 #[derive(Debug, thiserror::Error)]
@@ -84,6 +86,8 @@ fn default_host_sigma_ms() -> f64 {
 #[serde(rename_all = "snake_case")]
 pub enum SensorKind {
     Ouster,
+    /// Livox SDK 1 device (AVIA, HORIZON, Tele-15, Mid-40/70); see `[sensor.livox]`.
+    Livox,
 }
 
 /// Which timescale a PTP grandmaster distributes; decides how PTP stamps map to TAI.
@@ -133,6 +137,9 @@ pub struct SensorConfig {
     /// Mounting: vehicle_T_sensor.
     #[serde(default)]
     pub extrinsic: Extrinsic,
+    /// Livox device settings (`kind = "livox"` only).
+    #[serde(default)]
+    pub livox: Option<LivoxConfig>,
 }
 
 fn default_rcvbuf() -> usize {
@@ -157,6 +164,7 @@ impl SensorConfig {
             configure: None,
             ptp_timescale: PtpTimescale::default(),
             extrinsic: Extrinsic::default(),
+            livox: None,
         }
     }
 }
@@ -219,6 +227,8 @@ pub enum SinkInput {
     Fused,
     /// Every sensor's own scans.
     Scans,
+    /// Livox unorganized frames (PCD only).
+    Points,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]

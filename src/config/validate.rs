@@ -35,7 +35,11 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
                         "an Ouster sensor needs `metadata` (a JSON file) or `host`".into(),
                     ));
                 }
+                if s.livox.is_some() {
+                    return Err((key("livox"), "only for `kind = \"livox\"`".into()));
+                }
             }
+            SensorKind::Livox => super::livox::validate(s, &key)?,
         }
         if !s.extrinsic.is_finite() {
             return Err((key("extrinsic"), "values must be finite".into()));
@@ -47,6 +51,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
             return Err((key("configure"), "needs `host` to reach the sensor".into()));
         }
     }
+    super::livox::validate_shared_ports(cfg)?;
     if let Some(f) = &cfg.fusion {
         if f.sensors.len() < 2 {
             return Err(fault("fusion.sensors", "needs at least two sensors"));
@@ -60,6 +65,18 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
                 return Err((
                     format!("fusion.sensors[{i}]"),
                     format!("no sensor named `{n}`"),
+                ));
+            }
+            if cfg
+                .sensors
+                .iter()
+                .any(|s| &s.name == n && s.kind != SensorKind::Ouster)
+            {
+                return Err((
+                    format!("fusion.sensors[{i}]"),
+                    format!(
+                        "`{n}` is not a spinning LiDAR; the organized merge takes Ouster sensors"
+                    ),
                 ));
             }
             if !seen.insert(n) {
@@ -95,6 +112,14 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
         }
         if s.png_row_scale == 0 || s.png_row_scale > 16 {
             return Err((format!("sink[{i}].png_row_scale"), "must be 1..=16".into()));
+        }
+        if s.input == super::SinkInput::Points
+            && s.formats.iter().any(|f| *f != super::SinkFormat::Pcd)
+        {
+            return Err((
+                format!("sink[{i}].formats"),
+                "unorganized points are written as PCD only".into(),
+            ));
         }
         if s.input == super::SinkInput::Fused && cfg.fusion.is_none() {
             return Err((

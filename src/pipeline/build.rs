@@ -56,7 +56,9 @@ pub struct SensorSetup {
 }
 
 /// Reads (and, live, pushes configuration to) every sensor's metadata.
+/// Only Ouster sensors have metadata; the setups follow [`Config::ouster_only`]'s order.
 pub fn load_sensors(cfg: &Config, live: bool) -> Result<Vec<SensorSetup>, BuildError> {
+    let cfg = &cfg.ouster_only();
     cfg.sensors
         .iter()
         .enumerate()
@@ -127,6 +129,12 @@ fn fetch_over_http(s: &SensorConfig, host: &str) -> Result<SensorInfo, BuildErro
 
 /// The router, the sources and the fusion stage; sinks are added by [`add_sinks`].
 pub fn build_processor(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor, BuildError> {
+    let mut p = build_ouster(&cfg.ouster_only(), setups)?;
+    super::livox_build::add_livox_sources(cfg, &mut p);
+    Ok(p)
+}
+
+fn build_ouster(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor, BuildError> {
     let host_sigma_ns = (cfg.daemon.host_clock_sigma_ms * 1e6) as i64;
     let mut sources = Vec::with_capacity(setups.len());
     let mut routes = Vec::with_capacity(setups.len());
@@ -219,6 +227,7 @@ pub fn add_sinks(cfg: &Config, p: &mut Processor) -> Result<(), BuildError> {
         let prefix = match s.input {
             SinkInput::Fused => "fused_",
             SinkInput::Scans => "scan_",
+            SinkInput::Points => "points_",
         };
         let sink =
             DirectorySink::new(&path, prefix, formats, png).map_err(|e| err(e.to_string()))?;

@@ -28,6 +28,10 @@ pub struct InspectReport {
     pub sensors: Vec<SensorSection>,
     /// Datagrams no sensor claimed (other ports or sources).
     pub unrouted_datagrams: u64,
+    /// Livox devices (`--livox`): packets, types, sums, errors, control frames.
+    pub livox: Vec<super::livox_source::LivoxReport>,
+    /// Livox unorganized frames gathered by point time.
+    pub livox_frames: Vec<super::processor::BatchSummary>,
 }
 
 #[derive(Debug, Serialize)]
@@ -126,6 +130,30 @@ pub fn config_for_metadata(files: &[PathBuf]) -> Config {
         sinks: Vec::new(),
         base_dir: PathBuf::new(),
     }
+}
+
+/// A Livox sensor for `inspect --livox MODEL`: named after the capture, any source, the
+/// given data port (default the SDK's first, 56001).
+pub fn livox_sensor(
+    capture: &std::path::Path,
+    model: &str,
+    data_port: Option<u16>,
+) -> Result<SensorConfig, crate::config::ConfigError> {
+    let model: crate::config::LivoxModel = serde::Deserialize::deserialize(
+        serde::de::value::StrDeserializer::<serde::de::value::Error>::new(model),
+    )
+    .map_err(|e| crate::config::ConfigError::Invalid {
+        path: capture.to_owned(),
+        key: "--livox".into(),
+        message: e.to_string(),
+    })?;
+    let mut l = crate::config::LivoxConfig::new(model);
+    l.data_port = data_port;
+    let name = capture
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "livox".into());
+    Ok(SensorConfig::livox(name, l))
 }
 
 /// Replays `captures` with the sensors of `cfg` and reports.
@@ -263,6 +291,8 @@ pub fn inspect(
         streams,
         sensors,
         unrouted_datagrams: summary.unrouted,
+        livox: summary.livox,
+        livox_frames: summary.livox_frames,
     })
 }
 

@@ -5,6 +5,7 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use crate::batch::PointBatch;
 use crate::config::SinkInput;
 use crate::fuse::frame::FusedFrame;
 use crate::ingest::{Datagram, DatagramOrigin};
@@ -13,6 +14,7 @@ use crate::sink::{SinkItem, SinkStats, SinkWorker};
 use crate::time::Timestamp;
 
 use super::fusion_stage::{FusionStage, FusionStats, StageTimes};
+use super::livox_source::{LivoxReport, LivoxSource};
 use super::ouster_source::{OusterSource, SourceStats};
 use super::route::{Channel, Router};
 
@@ -71,11 +73,30 @@ pub struct ProcessorSummary {
     pub stage_times: Option<StageTimes>,
     pub decode_time: Duration,
     pub sinks: Vec<SinkStats>,
+    pub livox: Vec<LivoxReport>,
+    /// One entry per Livox frame, when a frame log was asked for.
+    pub livox_frames: Vec<BatchSummary>,
+}
+
+/// One Livox frame's summary, kept when a frame log is asked for (`inspect`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BatchSummary {
+    pub sensor: String,
+    pub seq: u64,
+    pub points: usize,
+    pub stamp_tai_ns: i64,
+    pub stamp_sigma_ns: i64,
+    pub clock_source: crate::time::ClockSource,
+    pub first_sensor_ns: u64,
+    pub last_sensor_ns: u64,
 }
 
 pub struct Processor {
     router: Router,
     sources: Vec<OusterSource>,
+    livox: Vec<LivoxSource>,
+    batch_log: Vec<BatchSummary>,
+    on_batch: Option<Hook<PointBatch>>,
     fusion: Option<FusionStage>,
     sinks: Vec<SinkHandle>,
     scan_log: Option<Vec<ScanSummary>>,
@@ -93,6 +114,9 @@ impl Processor {
         Self {
             router,
             sources,
+            livox: Vec::new(),
+            batch_log: Vec::new(),
+            on_batch: None,
             fusion,
             sinks: Vec::new(),
             scan_log: None,
@@ -108,6 +132,20 @@ impl Processor {
 
     pub fn add_sink(&mut self, input: SinkInput, worker: SinkWorker) {
         self.sinks.push(SinkHandle { input, worker });
+    }
+
+    /// Adds a Livox device; its datagrams are claimed before the Ouster router sees them.
+    pub fn add_livox(&mut self, source: LivoxSource) {
+        self.livox.push(source);
+    }
+
+    pub fn livox_sources(&self) -> &[LivoxSource] {
+        &self.livox
+    }
+
+    /// Called with every Livox frame as it is finished (tests, tools).
+    pub fn on_batch(&mut self, f: impl FnMut(&PointBatch) + Send + 'static) {
+        self.on_batch = Some(Box::new(f));
     }
 
     /// Keep a summary of every scan (for `inspect`).
@@ -148,6 +186,19 @@ impl Processor {
         self.datagrams += 1;
         if let Some(cb) = &mut self.on_datagram {
             cb(d);
+        }
+        if let Some((i, ch)) = self
+            .livox
+            .iter()
+            .enumerate()
+            .find_map(|(i, l)| l.claims(d).map(|ch| (i, ch)))
+        {
+            let t0 = Instant::now();
+            if let Some(l) = self.livox.get_mut(i) {
+                l.handle(ch, d, origin);
+            }
+            self.decode_time += t0.elapsed();
+            return;
         }
         let Some((sensor, channel)) = self.router.route(d) else {
             self.unrouted += 1;
@@ -190,7 +241,34 @@ impl Processor {
                 self.accept_scan(i, scan);
             }
         }
+        for i in 0..self.livox.len() {
+            self.livox[i].expire(now);
+            self.drain_batches(i);
+        }
         self.run_fusion(now);
+    }
+
+    fn drain_batches(&mut self, i: usize) {
+        while let Some(b) = self.livox[i].pop_batch() {
+            if self.scan_log.is_some() {
+                self.batch_log.push(BatchSummary {
+                    sensor: self.livox[i].name.clone(),
+                    seq: b.seq,
+                    points: b.len(),
+                    stamp_tai_ns: b.stamp.t.ns(),
+                    stamp_sigma_ns: b.stamp.sigma_ns,
+                    clock_source: b.stamp.source,
+                    first_sensor_ns: b.first_sensor_ns,
+                    last_sensor_ns: b.last_sensor_ns,
+                });
+            }
+            if let Some(cb) = &mut self.on_batch {
+                cb(&b);
+            }
+            if self.sinks.iter().any(|s| s.input == SinkInput::Points) {
+                self.send(SinkInput::Points, SinkItem::Points(Arc::new(b)));
+            }
+        }
     }
 
     /// End of input: flush partial frames and drain fusion as if time ran on.
@@ -205,6 +283,10 @@ impl Processor {
             while let Some(scan) = self.sources[i].pop_scan() {
                 self.accept_scan(i, scan);
             }
+        }
+        for i in 0..self.livox.len() {
+            self.livox[i].flush();
+            self.drain_batches(i);
         }
         let far = now.saturating_add_ns(3_600_000_000_000);
         self.run_fusion(far);
@@ -234,6 +316,8 @@ impl Processor {
             stage_times: self.fusion.as_ref().map(|f| f.times.clone()),
             decode_time: self.decode_time,
             sinks,
+            livox: self.livox.iter().map(LivoxSource::report).collect(),
+            livox_frames: std::mem::take(&mut self.batch_log),
         }
     }
 

@@ -9,10 +9,12 @@
 
 use std::path::{Path, PathBuf};
 
+use super::batch_pcd::BatchPcdWriter;
 use super::npy::{self, NpyWriter};
 use super::pcd::PcdWriter;
 use super::png::{PngOptions, PngRenderer};
 use super::{FrameSink, SinkError, create_dir};
+use crate::batch::PointBatch;
 use crate::fuse::frame::FusedFrame;
 use crate::scan::Scan;
 
@@ -43,6 +45,7 @@ pub struct DirectorySink {
     png: PngRenderer,
     /// Scans seen per sensor, indexed by `SensorId`.
     scans_seen: Vec<u64>,
+    batch_pcd: BatchPcdWriter,
 }
 
 impl DirectorySink {
@@ -63,6 +66,7 @@ impl DirectorySink {
             npy: NpyWriter::new(),
             png: PngRenderer::new(png),
             scans_seen: Vec::new(),
+            batch_pcd: BatchPcdWriter::new(),
         })
     }
 
@@ -83,6 +87,15 @@ impl DirectorySink {
 }
 
 impl FrameSink for DirectorySink {
+    /// `{prefix}s{sensor}_{seq:06}.pcd`, unorganized (only PCD takes unorganized points).
+    fn write_points(&mut self, batch: &PointBatch) -> Result<(), SinkError> {
+        if self.formats.pcd {
+            let path = self.scan_path(batch.sensor, batch.seq, ".pcd");
+            self.batch_pcd.write_file(batch, &path)?;
+        }
+        Ok(())
+    }
+
     /// Stops at the first file that fails (the others would most likely fail alike).
     fn write_fused(&mut self, frame: &FusedFrame) -> Result<(), SinkError> {
         let (h, w) = (frame.height, frame.width);

@@ -2,6 +2,7 @@
 //! Each sink runs on its own thread behind a bounded queue ([`SinkWorker`]), so a slow disk
 //! drops and counts frames instead of stalling the processing loop.
 
+pub mod batch_pcd;
 pub mod directory;
 pub mod npy;
 pub mod pcd;
@@ -17,6 +18,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use crate::batch::PointBatch;
 use crate::fuse::frame::FusedFrame;
 use crate::scan::Scan;
 
@@ -31,17 +33,24 @@ pub use worker::{DropPolicy, SinkStats, SinkWorker};
 pub enum SinkItem {
     Fused(Arc<FusedFrame>),
     Scan(Arc<Scan>),
+    /// An unorganized Livox frame.
+    Points(Arc<PointBatch>),
 }
 
 /// A destination for frames. Runs on a [`SinkWorker`] thread, never on the loop.
 pub trait FrameSink {
     fn write_fused(&mut self, frame: &FusedFrame) -> Result<(), SinkError>;
     fn write_scan(&mut self, scan: &Scan) -> Result<(), SinkError>;
+    /// Unorganized frames; sinks that only take organized frames leave them alone.
+    fn write_points(&mut self, _batch: &PointBatch) -> Result<(), SinkError> {
+        Ok(())
+    }
 
     fn write_item(&mut self, item: &SinkItem) -> Result<(), SinkError> {
         match item {
             SinkItem::Fused(frame) => self.write_fused(frame),
             SinkItem::Scan(scan) => self.write_scan(scan),
+            SinkItem::Points(batch) => self.write_points(batch),
         }
     }
 }
