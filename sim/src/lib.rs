@@ -12,6 +12,7 @@ pub mod clock;
 pub mod config;
 mod error;
 pub mod http_sensor;
+pub mod livox;
 pub mod ouster;
 pub mod output;
 pub mod scene;

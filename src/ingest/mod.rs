@@ -4,6 +4,9 @@
 
 pub mod capture;
 pub mod linktype;
+#[cfg(target_os = "linux")]
+pub mod livox_control;
+pub mod livox_lvx;
 pub mod ouster_http;
 pub mod pace;
 pub mod reassembly;

@@ -40,6 +40,12 @@ pub enum RecordError {
     TooLarge { offset: u64, len: u64 },
     #[error("read error at byte offset {offset}: {source}")]
     Io { offset: u64, source: io::Error },
+    /// An LVX recording (not a packet capture) that cannot be walked further.
+    #[error("LVX file: {source}")]
+    Lvx {
+        offset: u64,
+        source: twinfuse_livox::LvxError,
+    },
 }
 
 impl RecordError {
@@ -50,7 +56,8 @@ impl RecordError {
             Self::Truncated { offset, .. }
             | Self::Framing { offset, .. }
             | Self::TooLarge { offset, .. }
-            | Self::Io { offset, .. } => *offset,
+            | Self::Io { offset, .. }
+            | Self::Lvx { offset, .. } => *offset,
         }
     }
 }

@@ -30,6 +30,8 @@ pub enum LiveError {
     Build(#[from] BuildError),
     #[error("cannot start the processing thread: {0}")]
     Thread(std::io::Error),
+    #[error(transparent)]
+    Livox(#[from] super::livox_live::LivoxLiveError),
 }
 
 struct Wanted {
@@ -53,8 +55,10 @@ pub struct LiveHandle {
     thread: Option<JoinHandle<ProcessorSummary>>,
     runtime: Option<tokio::runtime::Runtime>,
     streams: Vec<(SocketAddr, QueueSink, Arc<UdpStats>)>,
-    /// Per configured sensor: (lidar, IMU) local addresses actually bound.
+    /// Per configured Ouster sensor: (lidar, IMU) local addresses actually bound.
     pub sensor_addrs: Vec<(SocketAddr, SocketAddr)>,
+    /// Per Livox sensor: its ports as bound and its session counters.
+    pub livox_links: super::livox_live::LinkHandles,
 }
 
 /// What a live run did: the processor's summary plus socket and queue counters.
@@ -80,10 +84,13 @@ pub fn start_live(cfg: &Config, setups: Vec<SensorSetup>) -> Result<LiveHandle, 
 
 /// As [`start_live`], letting the caller hook into the processor before it starts.
 pub fn start_live_with(
-    cfg: &Config,
+    full_cfg: &Config,
     mut setups: Vec<SensorSetup>,
     hook: impl FnOnce(&mut Processor),
 ) -> Result<LiveHandle, LiveError> {
+    // The Ouster part indexes sensors by position among the Ouster sensors.
+    let ouster_cfg = full_cfg.ouster_only();
+    let cfg = &ouster_cfg;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .thread_name("twinfuse-udp")
@@ -157,7 +164,27 @@ pub fn start_live_with(
             setup.imu_bind = bound[i];
         }
     }
+    let livox = super::livox_live::bind_livox(full_cfg)?;
+    let mut livox_links = Vec::new();
+    let mut livox_ports = Vec::new();
+    let mut controls = Vec::new();
+    for dev in livox {
+        for rx in dev.receivers {
+            let sink = QueueSink::with_capacity(cfg.daemon.queue_capacity);
+            streams.push(Stream {
+                local: rx.local_addr(),
+                queue: sink.queue().clone(),
+                sink: sink.clone(),
+                stats: rx.stats(),
+            });
+            receivers.push((rx, sink));
+        }
+        livox_links.push((dev.name, dev.ports, dev.control.stats()));
+        livox_ports.push(dev.ports);
+        controls.push(dev.control);
+    }
     let mut processor = build_processor(cfg, &setups)?;
+    super::livox_build::add_livox_sources_bound(full_cfg, &livox_ports, &mut processor);
     add_sinks(cfg, &mut processor)?;
     hook(&mut processor);
     for (rx, sink) in receivers {
@@ -166,6 +193,9 @@ pub fn start_live_with(
             let Err(e) = rx.run(sink).await;
             tracing::error!(%local, "receiver stopped: {e}");
         });
+    }
+    for c in controls {
+        runtime.spawn(c.run());
     }
     let stop = Arc::new(AtomicBool::new(false));
     let period = Duration::from_secs_f64(1.0 / cfg.daemon.rate_hz);
@@ -181,6 +211,7 @@ pub fn start_live_with(
         thread: Some(thread),
         runtime: Some(runtime),
         sensor_addrs: setups.iter().map(|s| (s.lidar_bind, s.imu_bind)).collect(),
+        livox_links,
         streams: streams
             .into_iter()
             .map(|s| (s.local, s.sink, s.stats))

@@ -63,9 +63,10 @@ pub struct ControlTally {
 /// Sums over every decoded return and IMU sample, so a decode can be checked in one look.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct PointSums {
-    pub sum_x_mm: i64,
-    pub sum_y_mm: i64,
-    pub sum_z_mm: i64,
+    /// Sums of the coordinates, mm (exact for cartesian types; spherical ones are converted).
+    pub sum_x_mm: f64,
+    pub sum_y_mm: f64,
+    pub sum_z_mm: f64,
     pub sum_reflectivity: u64,
     /// Tag byte -> returns.
     pub tags: BTreeMap<u8, u64>,
@@ -303,10 +304,9 @@ impl LivoxSource {
         let b = &self.points;
         let s = &mut self.sums;
         for i in range {
-            // Cartesian values are i32 mm, exact in f32 up to 16.7 km.
-            s.sum_x_mm += b.x_mm[i] as i64;
-            s.sum_y_mm += b.y_mm[i] as i64;
-            s.sum_z_mm += b.z_mm[i] as i64;
+            s.sum_x_mm += f64::from(b.x_mm[i]);
+            s.sum_y_mm += f64::from(b.y_mm[i]);
+            s.sum_z_mm += f64::from(b.z_mm[i]);
             s.sum_reflectivity += u64::from(b.reflectivity[i]);
             *s.tags.entry(b.tag[i]).or_default() += 1;
         }

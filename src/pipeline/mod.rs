@@ -9,6 +9,8 @@ pub mod live;
 pub mod livox_build;
 pub mod livox_clock;
 pub mod livox_frames;
+#[cfg(target_os = "linux")]
+pub mod livox_live;
 pub mod livox_source;
 pub mod ouster_source;
 pub mod processor;

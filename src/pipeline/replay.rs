@@ -129,6 +129,21 @@ pub fn replay(
 }
 
 fn read_file(path: &Path, tx: &crossbeam_channel::Sender<Item>, opts: &ReplayOptions) {
+    if crate::ingest::livox_lvx::is_lvx(path) {
+        let mut pacer = Pacer::new(opts.speed);
+        let stats = crate::ingest::livox_lvx::read_lvx(path, |r| {
+            let item = match r {
+                Ok(d) => {
+                    pacer.pace(d.0.host_rx);
+                    Item::Datagram(Box::new(d))
+                }
+                Err(e) => Item::Error(e),
+            };
+            tx.send(item).is_ok()
+        });
+        let _ = tx.send(Item::Done(stats));
+        return;
+    }
     let mut reader = match CaptureReader::open(path) {
         Ok(r) => r,
         Err(e) => {

@@ -1,0 +1,141 @@
+//! The daemon's live Livox path against emulated devices on loopback (a fixed AVIA and a
+//! HORIZON at once): discovery by broadcast, handshake naming the bound ports, heartbeats,
+//! sampling, point packets with kernel receive times into frames, and reconnection after
+//! the AVIA stops answering and comes back. Short timers keep the run near four seconds.
+
+use std::net::{Ipv4Addr, SocketAddr};
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use twinfuse::config::{Config, DaemonConfig, LivoxConfig, LivoxModel, SensorConfig};
+use twinfuse::pipeline::live::start_live_with;
+use twinfuse::time::ClockSource;
+use twinfuse_livox::DeviceType;
+use twinfuse_sim::livox::{LivoxEmulator, LivoxEmulatorConfig};
+use twinfuse_sim::scene::Scene;
+
+fn device(name: &str, model: LivoxModel, code: &str, z: f64) -> SensorConfig {
+    let mut l = LivoxConfig::new(model);
+    l.broadcast_code = Some(code.into());
+    l.host_ip = Some(Ipv4Addr::LOCALHOST);
+    l.broadcast_port = 0;
+    l.data_port = Some(0);
+    l.cmd_port = Some(0);
+    l.heartbeat_period_ms = 100;
+    l.heartbeat_timeout_ms = 400;
+    l.reconnect_backoff_ms = 100;
+    let mut s = SensorConfig::livox(name, l);
+    s.extrinsic.xyz = [0.0, 0.0, z];
+    s
+}
+
+fn wait_until(deadline: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + deadline;
+    while Instant::now() < end {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    f()
+}
+
+#[test]
+fn avia_and_horizon_live_with_a_device_that_stops_and_comes_back() {
+    let cfg = Config {
+        daemon: DaemonConfig::default(),
+        sensors: vec![
+            device("avia", LivoxModel::Avia, "3WEDH7600101621", 4.0),
+            device("horizon", LivoxModel::Horizon, "1HDDH1200100801", 2.0),
+        ],
+        fusion: None,
+        sinks: Vec::new(),
+        base_dir: PathBuf::new(),
+    };
+    let batches = Arc::new(Mutex::new(Vec::new()));
+    let b = batches.clone();
+    let live = start_live_with(&cfg, Vec::new(), move |p| {
+        p.on_batch(move |batch| {
+            b.lock().unwrap().push((
+                batch.sensor,
+                batch.len(),
+                batch.stamp.source,
+                Instant::now(),
+            ))
+        })
+    })
+    .unwrap();
+    let links = live.livox_links.clone();
+    assert_eq!(links.len(), 2);
+    let emulator = |i: usize, dev: DeviceType, code: &str, z: f64| {
+        LivoxEmulator::start(LivoxEmulatorConfig {
+            device_type: dev,
+            broadcast_code: code.into(),
+            broadcast_to: SocketAddr::new(Ipv4Addr::LOCALHOST.into(), links[i].1.broadcast),
+            position: [0.0, 0.0, z],
+            scene: Scene::street(),
+        })
+        .unwrap()
+    };
+    let avia = emulator(0, DeviceType::Avia, "3WEDH7600101621", 4.0);
+    let horizon = emulator(1, DeviceType::Horizon, "1HDDH1200100801", 2.0);
+    let stats = |i: usize| *links[i].2.lock().unwrap();
+    let frames_of = |sensor: u16| {
+        batches
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|b| b.0 == sensor && b.1 > 0)
+            .count()
+    };
+    assert!(
+        wait_until(Duration::from_secs(3), || frames_of(0) >= 2
+            && frames_of(1) >= 2),
+        "no frames: {:?} {:?}",
+        stats(0),
+        stats(1)
+    );
+    assert!(stats(0).connected && stats(1).connected);
+    assert!(stats(0).sampling_started >= 1 && stats(0).heartbeat_acks >= 1);
+
+    // The AVIA stops answering: the daemon notices the missing heartbeat ACKs...
+    avia.set_silent(true);
+    assert!(wait_until(Duration::from_secs(2), || stats(0).disconnects >= 1));
+    std::thread::sleep(Duration::from_millis(200));
+    let silent_since = Instant::now();
+    // ... and, when it is back (as a restarted device), handshakes again and gets data.
+    avia.set_silent(false);
+    assert!(wait_until(Duration::from_secs(3), || stats(0).connects >= 2));
+    assert!(wait_until(Duration::from_secs(2), || {
+        batches
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|b| b.0 == 0 && b.1 > 0 && b.3 > silent_since)
+    }));
+    let summary = live.stop();
+    let (avia_truth, horizon_truth) = (avia.stop(), horizon.stop());
+    // The HORIZON was never disturbed.
+    assert_eq!(stats(1).disconnects, 0);
+    assert_eq!(stats(1).connects, 1);
+    assert!(avia_truth.handshakes >= 2 && horizon_truth.handshakes == 1);
+    let reports = &summary.processor.livox;
+    for (r, truth) in reports.iter().zip([&avia_truth, &horizon_truth]) {
+        assert_eq!(r.decode.errors.total(), 0, "{}", r.name);
+        // Loopback under load may drop a few datagrams, never invent any.
+        assert!(r.decode.packets <= truth.packets);
+        assert!(
+            r.decode.packets * 10 >= truth.packets * 8,
+            "{}: {} of {}",
+            r.name,
+            r.decode.packets,
+            truth.packets
+        );
+        assert_eq!(r.decode.by_data_type[2], r.decode.packets);
+        assert!(truth.hits > 0);
+    }
+    // Free-running device clocks, mapped through kernel receive times.
+    let all = batches.lock().unwrap();
+    assert!(all.iter().all(|b| b.2 == ClockSource::FreeRunning));
+}
