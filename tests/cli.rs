@@ -59,6 +59,10 @@ enum Ty {
     ClockSource,
     /// `{"<bytes>": count}`.
     Sizes,
+    /// `{"<name>": count}`.
+    Counts,
+    /// `str|null`.
+    StrOrNull,
     Obj(&'static [(&'static str, Ty)]),
     Arr(&'static Ty),
 }
@@ -148,12 +152,100 @@ const SENSOR: &[(&str, Ty)] = &[
     ("clock", Ty::Obj(CLOCK)),
 ];
 
+const LIVOX_DECODE: &[(&str, Ty)] = &[
+    ("packets", Ty::U64),
+    ("returns", Ty::U64),
+    ("empty_returns", Ty::U64),
+    ("imu_samples", Ty::U64),
+    ("by_data_type", Ty::Arr(&Ty::U64)),
+    ("by_timestamp_type", Ty::Arr(&Ty::U64)),
+    ("unknown_timestamp_type", Ty::U64),
+    ("short_packets", Ty::U64),
+    ("truncated", Ty::U64),
+    ("version_errors", Ty::U64),
+    ("unknown_data_type", Ty::U64),
+    ("partial_sample", Ty::U64),
+    ("sample_count_errors", Ty::U64),
+    ("utc_timestamp_errors", Ty::U64),
+    ("wrong_kind", Ty::U64),
+    ("errors_total", Ty::U64),
+];
+
+const LIVOX_SUMS: &[(&str, Ty)] = &[
+    ("sum_x_mm", Ty::NumOrNull),
+    ("sum_y_mm", Ty::NumOrNull),
+    ("sum_z_mm", Ty::NumOrNull),
+    ("sum_reflectivity", Ty::U64),
+    ("tags", Ty::Sizes),
+    ("status_codes", Ty::Sizes),
+    ("first_stamp_ns", Ty::NumOrNull),
+    ("last_stamp_ns", Ty::NumOrNull),
+    ("imu_gyro_sum", Ty::Arr(&Ty::NumOrNull)),
+    ("imu_acc_sum", Ty::Arr(&Ty::NumOrNull)),
+];
+
+const LIVOX_PORTS: &[(&str, Ty)] = &[
+    ("data", Ty::U16),
+    ("imu", Ty::U16),
+    ("cmd", Ty::U16),
+    ("broadcast", Ty::U16),
+];
+
+const LIVOX_FRAME_STATS: &[(&str, Ty)] = &[
+    ("frames", Ty::U64),
+    ("points", Ty::U64),
+    ("empty_returns", Ty::U64),
+    ("late_points", Ty::U64),
+];
+
+const LIVOX_CONTROL: &[(&str, Ty)] = &[
+    ("frames", Ty::U64),
+    ("errors", Ty::U64),
+    ("messages", Ty::Counts),
+    ("broadcast_codes", Ty::Arr(&Ty::Str)),
+];
+
+const LIVOX_ERROR: &[(&str, Ty)] = &[
+    ("origin", Ty::Str),
+    ("offset", Ty::U64),
+    ("message", Ty::Str),
+];
+
+const LIVOX: &[(&str, Ty)] = &[
+    ("name", Ty::Str),
+    ("model", Ty::Str),
+    ("ports", Ty::Obj(LIVOX_PORTS)),
+    ("ip", Ty::StrOrNull),
+    ("datagrams", Ty::U64),
+    ("decode", Ty::Obj(LIVOX_DECODE)),
+    ("sums", Ty::Obj(LIVOX_SUMS)),
+    ("interval_estimate_ps", Ty::NumOrNull),
+    ("unplaced_packets", Ty::U64),
+    ("frames", Ty::Obj(LIVOX_FRAME_STATS)),
+    ("control", Ty::Obj(LIVOX_CONTROL)),
+    ("errors", Ty::Arr(&Ty::Obj(LIVOX_ERROR))),
+    ("clock", Ty::Str),
+];
+
+const LIVOX_FRAME: &[(&str, Ty)] = &[
+    ("sensor", Ty::Str),
+    ("seq", Ty::U64),
+    ("points", Ty::U64),
+    ("stamp_tai_ns", Ty::I64),
+    ("stamp_sigma_ns", Ty::I64),
+    ("clock_source", Ty::ClockSource),
+    ("first_sensor_ns", Ty::U64),
+    ("last_sensor_ns", Ty::U64),
+];
+
 const REPORT: Ty = Ty::Obj(&[
     ("schema", Ty::U32),
     ("captures", Ty::Arr(&Ty::Obj(CAPTURE))),
     ("streams", Ty::Arr(&Ty::Obj(STREAM))),
     ("sensors", Ty::Arr(&Ty::Obj(SENSOR))),
     ("unrouted_datagrams", Ty::U64),
+    ("livox", Ty::Arr(&Ty::Obj(LIVOX))),
+    ("livox_frames", Ty::Arr(&Ty::Obj(LIVOX_FRAME))),
 ]);
 
 fn fits(v: &Value, max: u64) -> bool {
@@ -171,6 +263,8 @@ fn check_type(v: &Value, ty: Ty, path: &str) {
         Ty::I64 => v.is_i64(),
         Ty::NumOrNull => v.is_number() || v.is_null(),
         Ty::ClockSource => v.as_str().is_some_and(|s| CLOCK_SOURCES.contains(&s)),
+        Ty::Counts => v.as_object().is_some_and(|m| m.values().all(Value::is_u64)),
+        Ty::StrOrNull => v.is_string() || v.is_null(),
         Ty::Sizes => v.as_object().is_some_and(|m| {
             m.iter()
                 .all(|(k, n)| k.parse::<usize>().is_ok() && n.is_u64())
