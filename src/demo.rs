@@ -129,6 +129,7 @@ fn demo_config(sim: &Simulation, hosts: &[String], opts: &DemoOptions) -> Config
             queue: 64,
             png_row_scale: 4,
         }],
+        serial: Vec::new(),
         base_dir: PathBuf::new(),
     }
 }

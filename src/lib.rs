@@ -11,6 +11,7 @@ pub mod fuse;
 pub mod geo;
 pub mod ingest;
 pub mod map4d;
+pub mod nav;
 pub mod pipeline;
 pub mod scan;
 pub mod sink;

@@ -3,6 +3,7 @@
 //! e.g. `sensor[1].extrinsic.rpy_deg`, so a wrong config is fixed in one look.
 
 mod extrinsic;
+mod serial;
 mod validate;
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
@@ -11,6 +12,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 pub use extrinsic::Extrinsic;
+pub use serial::{SerialConfigure, SerialDeviceConfig, SerialKind, UBLOX_MESSAGES};
 
 /// A config error that names the file and the key (or the TOML position).
 #[derive(Debug, thiserror::Error)]
@@ -41,6 +43,9 @@ pub struct Config {
     pub fusion: Option<FusionConfig>,
     #[serde(default, rename = "sink")]
     pub sinks: Vec<SinkConfig>,
+    /// Serial devices (u-blox GNSS, Xsens AHRS).
+    #[serde(default)]
+    pub serial: Vec<SerialDeviceConfig>,
     /// Where the file was read from; relative paths inside are taken from its folder.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -219,6 +224,8 @@ pub enum SinkInput {
     Fused,
     /// Every sensor's own scans.
     Scans,
+    /// GNSS fixes, attitudes and IMU samples from the serial devices.
+    Nav,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
@@ -227,6 +234,8 @@ pub enum SinkFormat {
     Pcd,
     Npy,
     Png,
+    /// JSON lines (the `nav` input).
+    Jsonl,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -282,6 +291,10 @@ impl Config {
         } else {
             self.base_dir.join(p)
         }
+    }
+
+    pub fn serial_index(&self, name: &str) -> Option<usize> {
+        self.serial.iter().position(|s| s.name == name)
     }
 
     pub fn sensor_index(&self, name: &str) -> Option<usize> {

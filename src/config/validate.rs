@@ -83,7 +83,15 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
             return Err(fault("fusion.edge_relative", "must be >= 0"));
         }
     }
+    super::serial::validate_serial(&cfg.serial)?;
     for (i, s) in cfg.sinks.iter().enumerate() {
+        let nav = s.input == super::SinkInput::Nav;
+        if nav != s.formats.contains(&super::SinkFormat::Jsonl) || (nav && s.formats.len() > 1) {
+            return Err((
+                format!("sink[{i}].formats"),
+                "`jsonl` is the one format of the `nav` input, and only of it".into(),
+            ));
+        }
         if s.formats.is_empty() {
             return Err((
                 format!("sink[{i}].formats"),

@@ -9,7 +9,9 @@ use twinfuse_ouster::{PacketFormat, SensorInfo};
 use crate::config::{Config, PtpTimescale, SensorConfig, SinkFormat, SinkInput};
 use crate::fuse::merge::{MergeSensor, destagger_azimuth_offset_deg};
 use crate::ingest::{OusterConfigRequest, OusterHttp};
-use crate::sink::{DirectorySink, DropPolicy, PngOptions, SinkFormats, SinkWorker};
+use crate::sink::{
+    DirectorySink, DropPolicy, NavJsonlSink, PngOptions, SinkFormats, SinkWorker,
+};
 
 use super::fusion_stage::FusionStage;
 use super::ouster_source::OusterSource;
@@ -207,6 +209,14 @@ pub fn add_sinks(cfg: &Config, p: &mut Processor) -> Result<(), BuildError> {
             path: path.display().to_string(),
             message,
         };
+        if s.input == SinkInput::Nav {
+            let sink = NavJsonlSink::new(&path).map_err(|e| err(e.to_string()))?;
+            let worker =
+                SinkWorker::spawn(&format!("sink[{index}]"), sink, s.queue, DropPolicy::DropNewest)
+                    .map_err(|e| err(e.to_string()))?;
+            p.add_sink(s.input, worker);
+            continue;
+        }
         let formats = SinkFormats {
             pcd: s.formats.contains(&SinkFormat::Pcd),
             npy: s.formats.contains(&SinkFormat::Npy),
@@ -218,7 +228,7 @@ pub fn add_sinks(cfg: &Config, p: &mut Processor) -> Result<(), BuildError> {
         };
         let prefix = match s.input {
             SinkInput::Fused => "fused_",
-            SinkInput::Scans => "scan_",
+            SinkInput::Scans | SinkInput::Nav => "scan_",
         };
         let sink =
             DirectorySink::new(&path, prefix, formats, png).map_err(|e| err(e.to_string()))?;

@@ -124,6 +124,7 @@ pub fn config_for_metadata(files: &[PathBuf]) -> Config {
         sensors,
         fusion: None,
         sinks: Vec::new(),
+        serial: Vec::new(),
         base_dir: PathBuf::new(),
     }
 }

@@ -10,6 +10,7 @@ pub mod ouster_source;
 pub mod processor;
 pub mod replay;
 pub mod route;
+pub mod serial_source;
 
 pub use build::{BuildError, SensorSetup, add_sinks, build_processor, load_sensors};
 pub use processor::{Processor, ProcessorSummary, ScanSummary, SensorReport};

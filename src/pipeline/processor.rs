@@ -15,6 +15,9 @@ use crate::time::Timestamp;
 use super::fusion_stage::{FusionStage, FusionStats, StageTimes};
 use super::ouster_source::{OusterSource, SourceStats};
 use super::route::{Channel, Router};
+use super::serial_source::{SerialDeviceReport, SerialInput};
+use crate::ingest::SerialChunk;
+use crate::nav::{NavRecord, OrderStats};
 
 /// At most this many decode errors are logged per sensor; the rest are only counted.
 const LOGGED_ERRORS_PER_SENSOR: u64 = 20;
@@ -71,6 +74,9 @@ pub struct ProcessorSummary {
     pub stage_times: Option<StageTimes>,
     pub decode_time: Duration,
     pub sinks: Vec<SinkStats>,
+    /// Serial devices (u-blox, Xsens) and the nav stream's ordering.
+    pub serial: Vec<SerialDeviceReport>,
+    pub nav_order: OrderStats,
 }
 
 pub struct Processor {
@@ -86,6 +92,8 @@ pub struct Processor {
     on_fused: Option<Hook<FusedFrame>>,
     on_datagram: Option<Hook<Datagram>>,
     on_scan: Option<Hook<Scan>>,
+    serial: SerialInput,
+    on_nav: Option<Hook<NavRecord>>,
 }
 
 impl Processor {
@@ -103,6 +111,8 @@ impl Processor {
             on_fused: None,
             on_datagram: None,
             on_scan: None,
+            serial: SerialInput::default(),
+            on_nav: None,
         }
     }
 
@@ -128,6 +138,47 @@ impl Processor {
     /// Called with every scan as it leaves frame assembly (tests, tools).
     pub fn on_scan(&mut self, f: impl FnMut(&Scan) + Send + 'static) {
         self.on_scan = Some(Box::new(f));
+    }
+
+    /// The serial devices (see `serial_source`); empty unless set.
+    pub fn set_serial(&mut self, serial: SerialInput) {
+        self.serial = serial;
+    }
+
+    pub fn serial_mut(&mut self) -> &mut SerialInput {
+        &mut self.serial
+    }
+
+    /// Called with every nav record as it goes to the sinks, in sample-time order.
+    pub fn on_nav(&mut self, f: impl FnMut(&NavRecord) + Send + 'static) {
+        self.on_nav = Some(Box::new(f));
+    }
+
+    /// One chunk from serial device `device`; `now` is the loop's monotonic time (device
+    /// configuration deadlines).
+    pub fn handle_serial(&mut self, device: usize, chunk: &SerialChunk, now: Duration) {
+        let t0 = Instant::now();
+        self.serial.handle(device, chunk, now);
+        self.decode_time += t0.elapsed();
+        self.send_nav();
+    }
+
+    fn send_nav(&mut self) {
+        let Self {
+            serial,
+            sinks,
+            on_nav,
+            ..
+        } = self;
+        for r in serial.take_released() {
+            if let Some(cb) = on_nav {
+                cb(&r);
+            }
+            let item = SinkItem::Nav(Arc::new(r));
+            for s in sinks.iter().filter(|s| s.input == SinkInput::Nav) {
+                s.worker.try_send(item.clone());
+            }
+        }
     }
 
     pub fn sources(&self) -> &[OusterSource] {
@@ -208,6 +259,8 @@ impl Processor {
         }
         let far = now.saturating_add_ns(3_600_000_000_000);
         self.run_fusion(far);
+        let serial = self.serial.finish();
+        self.send_nav();
         let sinks = self.sinks.drain(..).map(|s| s.worker.close()).collect();
         ProcessorSummary {
             datagrams: self.datagrams,
@@ -234,6 +287,8 @@ impl Processor {
             stage_times: self.fusion.as_ref().map(|f| f.times.clone()),
             decode_time: self.decode_time,
             sinks,
+            serial,
+            nav_order: self.serial.order_stats(),
         }
     }
 

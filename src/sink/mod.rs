@@ -3,6 +3,7 @@
 //! drops and counts frames instead of stalling the processing loop.
 
 pub mod directory;
+pub mod jsonl;
 pub mod npy;
 pub mod pcd;
 pub mod png;
@@ -21,6 +22,7 @@ use crate::fuse::frame::FusedFrame;
 use crate::scan::Scan;
 
 pub use directory::{DirectorySink, SinkFormats};
+pub use jsonl::NavJsonlSink;
 pub use npy::{NpyChannel, NpyWriter};
 pub use pcd::PcdWriter;
 pub use png::{IntensityChannel, PngOptions, PngRenderer, RangeStyle};
@@ -31,17 +33,24 @@ pub use worker::{DropPolicy, SinkStats, SinkWorker};
 pub enum SinkItem {
     Fused(Arc<FusedFrame>),
     Scan(Arc<Scan>),
+    Nav(Arc<crate::nav::NavRecord>),
 }
 
 /// A destination for frames. Runs on a [`SinkWorker`] thread, never on the loop.
 pub trait FrameSink {
     fn write_fused(&mut self, frame: &FusedFrame) -> Result<(), SinkError>;
     fn write_scan(&mut self, scan: &Scan) -> Result<(), SinkError>;
+    /// Nav records go only to sinks of the `nav` input (the builder routes by input), so a
+    /// frame sink never sees one.
+    fn write_nav(&mut self, _record: &crate::nav::NavRecord) -> Result<(), SinkError> {
+        Ok(())
+    }
 
     fn write_item(&mut self, item: &SinkItem) -> Result<(), SinkError> {
         match item {
             SinkItem::Fused(frame) => self.write_fused(frame),
             SinkItem::Scan(scan) => self.write_scan(scan),
+            SinkItem::Nav(record) => self.write_nav(record),
         }
     }
 }

@@ -1,0 +1,218 @@
+//! Xsens MTData2 samples to nav records. Time of validity: UtcTime when its valid-UTC flag
+//! (0x04) is set (GNSS-disciplined, 0.1 ms resolution); otherwise SampleTimeFine, unwrapped
+//! and mapped to the host clock by the free-running [`SensorClock`] (live only: raw logs
+//! carry no receive times, so such samples stay unstamped and are counted).
+
+use std::sync::Arc;
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+use twinfuse_xsens::{CoordinateFrame, Reals, Sample};
+
+use crate::time::{ClockSource, SensorClock, SensorTimebase, Stamp, Timestamp};
+
+use super::{Attitude, GnssFix, ImuSample, LeverArmStatus, NavData, NavRecord, RtkSolution};
+
+/// UtcTime counts 0.1 ms: a uniform quantisation of 100 us has a sigma of 100/sqrt(12) us.
+const UTC_SIGMA_NS: i64 = 28_868;
+const NS_PER_TICK: u64 = 100_000;
+/// SampleTimeFine wraps after one day on MTi 10/100-series devices (MT0101P).
+const TICKS_PER_DAY: i64 = 864_000_000;
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct XsensNavStats {
+    pub samples: u64,
+    pub stamped_utc: u64,
+    pub stamped_sample_time: u64,
+    /// Samples with neither a valid UtcTime nor a mapped SampleTimeFine (dropped).
+    pub unstamped: u64,
+    /// Orientation outputs in a reserved coordinate frame or not a rotation (dropped).
+    pub invalid_orientation: u64,
+    pub attitudes: u64,
+    pub imu_samples: u64,
+    pub fixes: u64,
+}
+
+/// Unwraps the daily SampleTimeFine wrap; small backward steps (GNSS messages are stamped
+/// before the IMU message sent ahead of them) are not wraps.
+#[derive(Clone, Copy, Debug, Default)]
+struct TickUnwrap {
+    last: Option<u32>,
+    base: i64,
+}
+
+impl TickUnwrap {
+    fn unwrap(&mut self, ticks: u32) -> i64 {
+        if let Some(last) = self.last {
+            let step = i64::from(ticks) - i64::from(last);
+            if step < -TICKS_PER_DAY / 2 {
+                self.base += TICKS_PER_DAY;
+            } else if step > TICKS_PER_DAY / 2 {
+                self.base -= TICKS_PER_DAY;
+            }
+        }
+        self.last = Some(ticks);
+        self.base + i64::from(ticks)
+    }
+}
+
+pub struct XsensNav {
+    device: Arc<str>,
+    /// Inverse of the mounting rotation: AHRS frame <- vehicle frame.
+    ahrs_r_vehicle: UnitQuaternion<f64>,
+    clock: SensorClock,
+    ticks: TickUnwrap,
+    stats: XsensNavStats,
+}
+
+impl XsensNav {
+    /// `vehicle_r_ahrs` is the rotation part of the AHRS extrinsic (vehicle_T_ahrs).
+    pub fn new(device: &str, vehicle_r_ahrs: UnitQuaternion<f64>, host_sigma_ns: i64) -> Self {
+        Self {
+            device: device.into(),
+            ahrs_r_vehicle: vehicle_r_ahrs.inverse(),
+            clock: SensorClock::new(SensorTimebase::FreeRunning, host_sigma_ns),
+            ticks: TickUnwrap::default(),
+            stats: XsensNavStats::default(),
+        }
+    }
+
+    pub fn stats(&self) -> XsensNavStats {
+        self.stats
+    }
+
+    pub fn clock(&self) -> &SensorClock {
+        &self.clock
+    }
+
+    /// A new connection: the device may have rebooted, so its counter starts afresh.
+    pub fn reset_clock(&mut self, host_sigma_ns: i64) {
+        self.clock = SensorClock::new(SensorTimebase::FreeRunning, host_sigma_ns);
+        self.ticks = TickUnwrap::default();
+    }
+
+    /// The records one sample yields (attitude, IMU, GNSS fix), all with its stamp.
+    pub fn records(
+        &mut self,
+        s: &Sample,
+        host_rx: Option<Timestamp>,
+        out: &mut impl FnMut(NavRecord),
+    ) {
+        self.stats.samples += 1;
+        let Some(stamp) = self.stamp(s, host_rx) else {
+            self.stats.unstamped += 1;
+            return;
+        };
+        let mut emit = |data| {
+            out(NavRecord {
+                device: self.device.clone(),
+                stamp,
+                data,
+            })
+        };
+        match attitude(s, self.ahrs_r_vehicle) {
+            Some(Ok(a)) => {
+                self.stats.attitudes += 1;
+                emit(NavData::Attitude(a));
+            }
+            Some(Err(())) => self.stats.invalid_orientation += 1,
+            None => {}
+        }
+        let v3 = |r: &Option<Reals<3>>| r.map(|r| r.values);
+        let imu = ImuSample {
+            acc_mps2: v3(&s.acceleration),
+            gyro_radps: v3(&s.rate_of_turn),
+            free_acc_mps2: v3(&s.free_acceleration),
+            packet_counter: s.packet_counter,
+        };
+        if imu.acc_mps2.is_some() || imu.gyro_radps.is_some() || imu.free_acc_mps2.is_some() {
+            self.stats.imu_samples += 1;
+            emit(NavData::Imu(imu));
+        }
+        if let Some(p) = &s.gnss_pvt {
+            self.stats.fixes += 1;
+            emit(NavData::GnssFix(GnssFix {
+                lat_deg: f64::from(p.lat) * 1e-7,
+                lon_deg: f64::from(p.lon) * 1e-7,
+                height_m: f64::from(p.height) * 1e-3,
+                h_msl_m: Some(f64::from(p.h_msl) * 1e-3),
+                fix_type: p.fix_type,
+                usable: p.is_usable(),
+                rtk: RtkSolution::from_carr_soln(p.flags >> 6 & 3),
+                h_acc_m: f64::from(p.h_acc) * 1e-3,
+                v_acc_m: f64::from(p.v_acc) * 1e-3,
+                num_sv: p.num_sv,
+                itow_ms: p.itow,
+                // The AHRS's own receiver: its antenna offset is not configured.
+                lever_arm: LeverArmStatus::NotConfigured,
+                antenna: None,
+            }));
+        }
+    }
+
+    fn stamp(&mut self, s: &Sample, host_rx: Option<Timestamp>) -> Option<Stamp> {
+        let fine_ns = s.sample_time_fine.map(|t| {
+            let ticks = self.ticks.unwrap(t);
+            // Offset by a day so an early backward step never goes below zero.
+            (ticks + TICKS_PER_DAY).max(0) as u64 * NS_PER_TICK
+        });
+        if let (Some(ns), Some(rx)) = (fine_ns, host_rx) {
+            self.clock.observe(ns, rx);
+        }
+        if let Some(utc) = s.utc_time.filter(|u| u.is_valid_utc())
+            && let Some(unix) = utc.unix_nanos()
+        {
+            self.stats.stamped_utc += 1;
+            return Some(Stamp::new(
+                Timestamp::from_unix_utc_ns(unix),
+                UTC_SIGMA_NS,
+                ClockSource::Gnss,
+            ));
+        }
+        let stamp = self.clock.map(fine_ns?)?;
+        self.stats.stamped_sample_time += 1;
+        Some(stamp)
+    }
+}
+
+/// ENU <- the frame an orientation output is expressed in.
+fn enu_r_local(frame: CoordinateFrame) -> Option<UnitQuaternion<f64>> {
+    let m = match frame {
+        CoordinateFrame::Enu => return Some(UnitQuaternion::identity()),
+        // x north, y east, z down.
+        CoordinateFrame::Ned => Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0),
+        // x north, y west, z up.
+        CoordinateFrame::Nwu => Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+        CoordinateFrame::Unknown(_) => return None,
+    };
+    Some(UnitQuaternion::from_rotation_matrix(
+        &Rotation3::from_matrix_unchecked(m),
+    ))
+}
+
+/// The vehicle attitude from the quaternion output, else the Euler angles (the rotation
+/// matrix output is not used: its element order is not verified against real data).
+/// `Some(Err)` for an orientation in a reserved frame or a degenerate quaternion.
+fn attitude(s: &Sample, ahrs_r_vehicle: UnitQuaternion<f64>) -> Option<Result<Attitude, ()>> {
+    let (local_r_ahrs, frame) = if let Some(q) = &s.quaternion {
+        let [w, x, y, z] = q.values;
+        let raw = nalgebra::Quaternion::new(w, x, y, z);
+        // A device reports unit quaternions; a degenerate one has no rotation to give.
+        if !(raw.norm() > 0.5 && raw.norm() < 2.0) {
+            return Some(Err(()));
+        }
+        (UnitQuaternion::from_quaternion(raw), q.frame())
+    } else {
+        let e = s.euler_angles?;
+        let [r, p, y] = e.values.map(f64::to_radians);
+        (UnitQuaternion::from_euler_angles(r, p, y), e.frame())
+    };
+    let Some(enu_r_local) = enu_r_local(frame) else {
+        return Some(Err(()));
+    };
+    let q = enu_r_local * local_r_ahrs * ahrs_r_vehicle;
+    let (roll, pitch, yaw) = q.euler_angles();
+    Some(Ok(Attitude {
+        q_enu_vehicle: [q.w, q.i, q.j, q.k],
+        rpy_deg: [roll.to_degrees(), pitch.to_degrees(), yaw.to_degrees()],
+    }))
+}
