@@ -8,6 +8,10 @@ use clap::{Parser, Subcommand};
 
 use twinfuse::config::Config;
 use twinfuse::pipeline::inspect::{InspectReport, config_for_metadata, inspect};
+use twinfuse::pipeline::serial_inspect::inspect_serial_log;
+use twinfuse::pipeline::serial_replay::{
+    LOG_CHUNK, detect_serial_log, feed_serial_logs, parse_serial_arg,
+};
 use twinfuse::pipeline::{ReplayOptions, add_sinks, build_processor, load_sensors, replay};
 
 mod demo;
@@ -37,7 +41,9 @@ impl Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Report what a capture holds: streams, packets, profile, frames, errors.
+    /// Report what a capture holds: streams, packets, profile, frames, errors. A raw serial
+    /// log (Xsens MT binary, .ubx; detected by content) gets counts per message type,
+    /// errors with byte offsets and first/last time.
     Inspect {
         capture: PathBuf,
         /// Sensor metadata JSON (repeat for several sensors). Default: CAPTURE with .json.
@@ -51,8 +57,12 @@ enum Command {
     Replay {
         #[arg(long)]
         config: PathBuf,
-        #[arg(required = true)]
+        #[arg(required_unless_present = "serial")]
         captures: Vec<PathBuf>,
+        /// A raw serial log of a `[[serial]]` device, as NAME=FILE (repeatable). Stamped by
+        /// the device's own GNSS/UTC time: raw logs carry no receive times.
+        #[arg(long, value_name = "NAME=FILE")]
+        serial: Vec<String>,
         /// Pace at this multiple of capture time (1.0 = real time); default: as fast as possible.
         #[arg(long)]
         speed: Option<f64>,
@@ -94,8 +104,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Replay {
             config,
             captures,
+            serial,
             speed,
-        } => cmd_replay(&config, &captures, speed),
+        } => cmd_replay(&config, &captures, &serial, speed),
         Command::Run { config, seconds } => run::cmd_run(&config, seconds),
         Command::CheckConfig { config } => cmd_check_config(&config),
         Command::Demo(args) => demo::cmd_demo(&args),
@@ -105,6 +116,17 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 fn cmd_inspect(capture: &Path, mut metadata: Vec<PathBuf>, json: bool) -> Result<()> {
+    if metadata.is_empty()
+        && let Some(kind) = detect_serial_log(capture)
+    {
+        let report = inspect_serial_log(capture, kind)?;
+        let text = if json {
+            serde_json::to_string_pretty(&report)? + "\n"
+        } else {
+            report::serial_inspect_text(&report)
+        };
+        return print_stdout(&text);
+    }
     if metadata.is_empty() {
         let guess = capture.with_extension("json");
         if !guess.exists() {
@@ -149,11 +171,23 @@ fn fail_on_capture_errors(report: &InspectReport) -> Result<()> {
     Ok(())
 }
 
-fn cmd_replay(config: &Path, captures: &[PathBuf], speed: Option<f64>) -> Result<()> {
+fn cmd_replay(
+    config: &Path,
+    captures: &[PathBuf],
+    serial: &[String],
+    speed: Option<f64>,
+) -> Result<()> {
     let cfg = Config::load(config)?;
     let setups = load_sensors(&cfg, false)?;
     let mut processor = build_processor(&cfg, &setups)?;
     add_sinks(&cfg, &mut processor)?;
+    let names: Vec<&str> = cfg.serial.iter().map(|s| s.name.as_str()).collect();
+    let logs = serial
+        .iter()
+        .map(|a| parse_serial_arg(a, &names))
+        .collect::<Result<Vec<_>, _>>()?;
+    // Serial logs first: their records go to the nav sinks, which do not wait for frames.
+    feed_serial_logs(&mut processor, &logs, LOG_CHUNK)?;
     let opts = ReplayOptions {
         speed,
         progress: true,

@@ -5,6 +5,7 @@ use std::time::Duration;
 
 use twinfuse::pipeline::ProcessorSummary;
 use twinfuse::pipeline::inspect::InspectReport;
+use twinfuse::pipeline::serial_inspect::SerialInspectReport;
 
 pub fn inspect_text(r: &InspectReport) -> String {
     let mut s = String::new();
@@ -141,6 +142,70 @@ fn ms(d: Duration, n: u64) -> f64 {
     }
 }
 
+pub fn serial_inspect_text(r: &SerialInspectReport) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "serial log {} ({:?}, {} bytes)", r.file, r.kind, r.bytes);
+    for m in &r.messages {
+        let _ = writeln!(
+            s,
+            "  {} {}: {} (bytes {}..{})",
+            m.id, m.name, m.count, m.first_offset, m.last_offset
+        );
+    }
+    for d in &r.data_ids {
+        let _ = writeln!(
+            s,
+            "    {} {} {} {}: {}",
+            d.id,
+            d.name,
+            d.precision.as_deref().unwrap_or(""),
+            d.frame.as_deref().unwrap_or(""),
+            d.count
+        );
+    }
+    let e = &r.errors;
+    let _ = writeln!(
+        s,
+        "  errors: checksum {}, skipped {} runs ({} bytes), length {}, truncated {}, data {}, message {}, unknown packets {}",
+        e.checksum,
+        e.skipped_runs,
+        e.skipped_bytes,
+        e.length,
+        e.truncated,
+        e.data,
+        e.message,
+        e.unknown_packets
+    );
+    for x in &r.error_list {
+        let _ = writeln!(s, "    at byte {}: {}", x.offset, x.message);
+    }
+    for (label, t) in [("first", &r.first), ("last", &r.last)] {
+        if let Some(t) = t {
+            let _ = writeln!(
+                s,
+                "  {label}: SampleTimeFine {:?}, UTC {} (valid {:?}), TAI ns {:?}",
+                t.sample_time_fine,
+                t.utc.as_deref().unwrap_or("-"),
+                t.utc_valid,
+                t.tai_ns
+            );
+        }
+    }
+    let n = &r.nav;
+    let _ = writeln!(
+        s,
+        "  nav: {} samples, {} stamped by UtcTime, {} by SampleTimeFine, {} unstamped; {} attitudes, {} IMU, {} fixes",
+        n.samples,
+        n.stamped_utc,
+        n.stamped_sample_time,
+        n.unstamped,
+        n.attitudes,
+        n.imu_samples,
+        n.fixes
+    );
+    s
+}
+
 pub fn run_summary(p: &ProcessorSummary) -> String {
     let mut s = String::new();
     let scans: u64 = p.sensor_reports.iter().map(|r| r.stats.scans).sum();
@@ -164,6 +229,36 @@ pub fn run_summary(p: &ProcessorSummary) -> String {
             a.missing_packets,
             a.crc_errors,
             a.size_errors
+        );
+    }
+    for d in &p.serial {
+        let st = &d.stats;
+        let _ = writeln!(
+            s,
+            "  serial {} ({:?}): {} B in {} chunks, {} session(s); {} samples -> {} attitudes, {} IMU, {} fixes, {} unstamped; errors: framing {}, data {}, message {}; configured {} ok / {} failed",
+            d.name,
+            d.kind,
+            st.bytes,
+            st.chunks,
+            st.sessions,
+            st.nav.samples,
+            st.nav.attitudes,
+            st.nav.imu_samples,
+            st.nav.fixes,
+            st.nav.unstamped,
+            st.framing_errors,
+            st.data_errors,
+            st.message_errors,
+            st.startups_ok,
+            st.startups_failed
+        );
+    }
+    if !p.serial.is_empty() {
+        let o = &p.nav_order;
+        let _ = writeln!(
+            s,
+            "  nav records {} ({} late, {} released early)",
+            o.released, o.late, o.overflow
         );
     }
     if let (Some(f), Some(t)) = (&p.fusion, &p.stage_times) {

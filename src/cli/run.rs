@@ -55,5 +55,22 @@ pub fn live_summary(s: &LiveSummary) -> String {
             c.received, c.bytes, c.dropped_unknown_source, c.no_kernel_timestamp, c.truncated
         ));
     }
+    for h in &s.serial {
+        use std::sync::atomic::Ordering::Relaxed;
+        let st = &h.stats;
+        out.push_str(&format!(
+            "serial {} at {}: opens {}, open failures {}, disconnects {}, reads {} ({} B), writes {} ({} failed), queue drops {}\n",
+            h.name,
+            h.path,
+            st.opens.load(Relaxed),
+            st.open_failures.load(Relaxed),
+            st.disconnects.load(Relaxed),
+            st.reads.load(Relaxed),
+            st.bytes.load(Relaxed),
+            st.writes.load(Relaxed),
+            st.write_errors.load(Relaxed),
+            h.queue.dropped()
+        ));
+    }
     out
 }

@@ -9,7 +9,7 @@ use serde::Deserialize;
 
 use super::Extrinsic;
 
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Deserialize, serde::Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum SerialKind {
     /// u-blox receiver speaking UBX (ZED-F9P).
@@ -104,7 +104,10 @@ pub(super) fn validate_serial(devices: &[SerialDeviceConfig]) -> Result<(), Faul
         match d.kind {
             SerialKind::Ublox => {
                 if d.extrinsic.is_some() {
-                    return bad("extrinsic", "is for an Xsens AHRS; a u-blox takes `lever_arm`");
+                    return bad(
+                        "extrinsic",
+                        "is for an Xsens AHRS; a u-blox takes `lever_arm`",
+                    );
                 }
                 if let Some(l) = d.lever_arm
                     && !l.iter().all(|v| v.is_finite())

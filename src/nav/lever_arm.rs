@@ -116,7 +116,10 @@ mod tests {
             .unwrap()
             .forward(Geodetic::new(f.lat_deg, f.lon_deg, f.height_m))
             .unwrap();
-        assert!((back - Vector3::new(0.0, -1.0, -0.29)).norm() < 1e-6, "{back}");
+        assert!(
+            (back - Vector3::new(0.0, -1.0, -0.29)).norm() < 1e-6,
+            "{back}"
+        );
         // One metre of latitude at 35 deg is about 1/110 950 deg.
         assert!((35.0 - f.lat_deg - 1.0 / 110_950.0).abs() < 1e-7);
         assert!((f.height_m - 49.71).abs() < 1e-6);

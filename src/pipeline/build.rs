@@ -9,9 +9,7 @@ use twinfuse_ouster::{PacketFormat, SensorInfo};
 use crate::config::{Config, PtpTimescale, SensorConfig, SinkFormat, SinkInput};
 use crate::fuse::merge::{MergeSensor, destagger_azimuth_offset_deg};
 use crate::ingest::{OusterConfigRequest, OusterHttp};
-use crate::sink::{
-    DirectorySink, DropPolicy, NavJsonlSink, PngOptions, SinkFormats, SinkWorker,
-};
+use crate::sink::{DirectorySink, DropPolicy, NavJsonlSink, PngOptions, SinkFormats, SinkWorker};
 
 use super::fusion_stage::FusionStage;
 use super::ouster_source::OusterSource;
@@ -39,6 +37,8 @@ pub enum BuildError {
     Source(#[from] super::ouster_source::SourceError),
     #[error(transparent)]
     Fusion(#[from] super::fusion_stage::FusionSetupError),
+    #[error(transparent)]
+    Serial(#[from] super::serial_source::SerialSetupError),
     #[error("fusion: sensors have different frame rates ({0} Hz and {1} Hz)")]
     MixedRates(u32, u32),
     #[error("sink[{index}] at {path}: {message}")]
@@ -179,7 +179,9 @@ pub fn build_processor(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor
             Some(FusionStage::new(f, inputs, sensors, period_ns)?)
         }
     };
-    Ok(Processor::new(Router::new(routes), sources, fusion))
+    let mut processor = Processor::new(Router::new(routes), sources, fusion);
+    processor.set_serial(super::serial_source::SerialInput::from_config(cfg)?);
+    Ok(processor)
 }
 
 fn merge_sensor(i: usize, info: &SensorInfo, cfg: &Config) -> MergeSensor {
@@ -211,9 +213,13 @@ pub fn add_sinks(cfg: &Config, p: &mut Processor) -> Result<(), BuildError> {
         };
         if s.input == SinkInput::Nav {
             let sink = NavJsonlSink::new(&path).map_err(|e| err(e.to_string()))?;
-            let worker =
-                SinkWorker::spawn(&format!("sink[{index}]"), sink, s.queue, DropPolicy::DropNewest)
-                    .map_err(|e| err(e.to_string()))?;
+            let worker = SinkWorker::spawn(
+                &format!("sink[{index}]"),
+                sink,
+                s.queue,
+                DropPolicy::DropNewest,
+            )
+            .map_err(|e| err(e.to_string()))?;
             p.add_sink(s.input, worker);
             continue;
         }

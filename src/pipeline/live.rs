@@ -19,6 +19,7 @@ use crate::time::Timestamp;
 
 use super::build::{BuildError, SensorSetup, add_sinks, build_processor};
 use super::processor::{Processor, ProcessorSummary};
+use super::serial_live::{SerialPortHandle, SerialPorts};
 
 #[derive(Debug, thiserror::Error)]
 pub enum LiveError {
@@ -30,6 +31,8 @@ pub enum LiveError {
     Build(#[from] BuildError),
     #[error("cannot start the processing thread: {0}")]
     Thread(std::io::Error),
+    #[error("cannot start a serial reader thread: {0}")]
+    Serial(std::io::Error),
 }
 
 struct Wanted {
@@ -55,6 +58,7 @@ pub struct LiveHandle {
     streams: Vec<(SocketAddr, QueueSink, Arc<UdpStats>)>,
     /// Per configured sensor: (lidar, IMU) local addresses actually bound.
     pub sensor_addrs: Vec<(SocketAddr, SocketAddr)>,
+    serial: Vec<SerialPortHandle>,
 }
 
 /// What a live run did: the processor's summary plus socket and queue counters.
@@ -62,6 +66,8 @@ pub struct LiveHandle {
 pub struct LiveSummary {
     pub processor: ProcessorSummary,
     pub sockets: Vec<(SocketAddr, UdpCounters, u64)>,
+    /// Serial ports, in config order.
+    pub serial: Vec<SerialPortHandle>,
 }
 
 fn now_tai() -> Timestamp {
@@ -160,6 +166,8 @@ pub fn start_live_with(
     let mut processor = build_processor(cfg, &setups)?;
     add_sinks(cfg, &mut processor)?;
     hook(&mut processor);
+    let serial = SerialPorts::open(cfg, now_tai).map_err(LiveError::Serial)?;
+    let serial_handles = serial.handles(cfg);
     for (rx, sink) in receivers {
         let local = rx.local_addr();
         runtime.spawn(async move {
@@ -174,13 +182,14 @@ pub fn start_live_with(
     let thread_stop = stop.clone();
     let thread = std::thread::Builder::new()
         .name("twinfuse-loop".into())
-        .spawn(move || processing_loop(processor, &queues, period, &thread_stop))
+        .spawn(move || processing_loop(processor, &queues, serial, period, &thread_stop))
         .map_err(LiveError::Thread)?;
     Ok(LiveHandle {
         stop,
         thread: Some(thread),
         runtime: Some(runtime),
         sensor_addrs: setups.iter().map(|s| (s.lidar_bind, s.imu_bind)).collect(),
+        serial: serial_handles,
         streams: streams
             .into_iter()
             .map(|s| (s.local, s.sink, s.stats))
@@ -191,6 +200,7 @@ pub fn start_live_with(
 fn processing_loop(
     mut p: Processor,
     queues: &[(SocketAddr, Arc<ArrayQueue<Datagram>>)],
+    serial: SerialPorts,
     period: Duration,
     stop: &AtomicBool,
 ) -> ProcessorSummary {
@@ -199,6 +209,7 @@ fn processing_loop(
         .map(|(local, _)| DatagramOrigin::Live { local: *local })
         .collect();
     let mut next = Instant::now() + period;
+    serial.start(&mut p);
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
         if next > now {
@@ -211,8 +222,11 @@ fn processing_loop(
                 p.handle(&d, origin);
             }
         }
+        serial.pump(&mut p);
         p.tick(now_tai());
     }
+    serial.pump(&mut p);
+    serial.stop();
     for ((_, q), origin) in queues.iter().zip(&origins) {
         while let Some(d) = q.pop() {
             p.handle(&d, origin);
@@ -240,6 +254,7 @@ impl LiveHandle {
                 .iter()
                 .map(|(a, sink, stats)| (*a, stats.snapshot(), sink.dropped()))
                 .collect(),
+            serial: std::mem::take(&mut self.serial),
         }
     }
 }

@@ -10,6 +10,9 @@ pub mod ouster_source;
 pub mod processor;
 pub mod replay;
 pub mod route;
+pub mod serial_inspect;
+pub mod serial_live;
+pub mod serial_replay;
 pub mod serial_source;
 
 pub use build::{BuildError, SensorSetup, add_sinks, build_processor, load_sensors};

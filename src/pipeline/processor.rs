@@ -145,6 +145,10 @@ impl Processor {
         self.serial = serial;
     }
 
+    pub fn serial(&self) -> &SerialInput {
+        &self.serial
+    }
+
     pub fn serial_mut(&mut self) -> &mut SerialInput {
         &mut self.serial
     }

@@ -70,6 +70,8 @@ pub struct SerialDeviceReport {
     pub stats: SerialDeviceStats,
     /// What the Xsens stream held (MIDs, XDIs, first/last device time).
     pub xsens_inventory: Option<twinfuse_xsens::Inventory>,
+    /// Framing counters of the newest connection's decoder (the whole log in replay).
+    pub xsens_framing: Option<twinfuse_xsens::FramingStats>,
     pub first_stamp: Option<Timestamp>,
     pub last_stamp: Option<Timestamp>,
 }
@@ -329,6 +331,7 @@ impl SerialInput {
                     ..d.stats.clone()
                 },
                 xsens_inventory: Some(d.xsens.decoder.inventory().clone()),
+                xsens_framing: Some(d.xsens.decoder.framing().clone()),
                 first_stamp: d.first_stamp,
                 last_stamp: d.last_stamp,
             })
@@ -433,7 +436,10 @@ fn push_xsens(
                 stats,
                 name,
                 base + offset,
-                format_args!("MTData2 at stream byte {}: {error} (payload starts at byte {at})", base + offset),
+                format_args!(
+                    "MTData2 at stream byte {}: {error} (payload starts at byte {at})",
+                    base + offset
+                ),
             );
             nav.records(sample, host_rx, &mut accept);
         }
@@ -449,13 +455,29 @@ fn push_xsens(
         } => {
             if let Some(e) = error {
                 stats.message_errors += 1;
-                note_error(stats, name, base + offset, format_args!("{:?} at stream byte {}: {e}", frame.mid(), base + offset));
+                note_error(
+                    stats,
+                    name,
+                    base + offset,
+                    format_args!("{:?} at stream byte {}: {e}", frame.mid(), base + offset),
+                );
             }
         }
         twinfuse_xsens::Output::Framing(e) => {
             stats.framing_errors += 1;
-            // The driver counts from this connection's first byte; the stream from the first ever.
-            note_error(stats, name, base + e.offset(), format_args!("{e} (connection offset; stream byte {})", base + e.offset()));
+            // The driver counts from this connection's first byte, the stream from the first
+            // byte ever read: after a reconnect the two differ.
+            if base == 0 {
+                note_error(stats, name, e.offset(), e);
+            } else {
+                let at = base + e.offset();
+                note_error(
+                    stats,
+                    name,
+                    at,
+                    format_args!("{e} (connection offset; stream byte {at})"),
+                );
+            }
         }
     });
     check_startup(d);

@@ -1,0 +1,96 @@
+//! Live serial ports for the processing loop: one [`SerialReader`] per `[[serial]]` device
+//! feeding a bounded queue; [`SerialPorts::pump`] moves the chunks into the processor,
+//! runs configuration deadlines on the loop's monotonic time and writes what the drivers
+//! want sent. Reconnecting is the reader's; the processor sees it as a new session.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::config::Config;
+use crate::ingest::{QueueSink, SerialChunk, SerialPortConfig, SerialReader, SerialStats};
+use crate::time::Timestamp;
+
+use super::processor::Processor;
+
+struct Port {
+    reader: SerialReader,
+    sink: QueueSink<SerialChunk>,
+}
+
+/// One device's port counters, kept by the caller after the loop took the ports.
+#[derive(Clone, Debug)]
+pub struct SerialPortHandle {
+    pub name: String,
+    pub path: String,
+    pub stats: Arc<SerialStats>,
+    pub queue: QueueSink<SerialChunk>,
+}
+
+pub struct SerialPorts {
+    ports: Vec<Port>,
+    started: Instant,
+}
+
+impl SerialPorts {
+    /// Starts a reader per device (in config order, which is the processor's device order).
+    pub fn open(cfg: &Config, clock: fn() -> Timestamp) -> std::io::Result<Self> {
+        let mut ports = Vec::with_capacity(cfg.serial.len());
+        for d in &cfg.serial {
+            let sink = QueueSink::with_capacity(cfg.daemon.queue_capacity);
+            let port = SerialPortConfig::new(cfg.resolve(&d.path), d.baud);
+            let reader = SerialReader::spawn(port, sink.clone(), clock)?;
+            ports.push(Port { reader, sink });
+        }
+        Ok(Self {
+            ports,
+            started: Instant::now(),
+        })
+    }
+
+    pub fn handles(&self, cfg: &Config) -> Vec<SerialPortHandle> {
+        self.ports
+            .iter()
+            .zip(&cfg.serial)
+            .map(|(p, d)| SerialPortHandle {
+                name: d.name.clone(),
+                path: cfg.resolve(&d.path).display().to_string(),
+                stats: p.reader.stats(),
+                queue: p.sink.clone(),
+            })
+            .collect()
+    }
+
+    /// Begins device configuration (bytes are written as soon as each port is open).
+    pub fn start(&self, p: &mut Processor) {
+        p.serial_mut().start(self.started.elapsed());
+        self.transmit(p);
+    }
+
+    /// Everything the readers queued goes to the processor; deadlines run; replies go out.
+    pub fn pump(&self, p: &mut Processor) {
+        let now = self.started.elapsed();
+        for (i, port) in self.ports.iter().enumerate() {
+            while let Some(chunk) = port.sink.queue().pop() {
+                p.handle_serial(i, &chunk, now);
+            }
+        }
+        if p.serial_mut().poll_timeout().is_some_and(|d| d <= now) {
+            p.serial_mut().handle_timeout(now);
+        }
+        self.transmit(p);
+    }
+
+    fn transmit(&self, p: &mut Processor) {
+        while let Some((i, bytes)) = p.serial_mut().poll_transmit() {
+            if let Some(port) = self.ports.get(i) {
+                port.reader.send(bytes);
+            }
+        }
+    }
+
+    pub fn stop(self) {
+        for p in self.ports {
+            p.reader.stop();
+        }
+    }
+}
