@@ -146,11 +146,11 @@ pub fn serial_inspect_text(r: &SerialInspectReport) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "serial log {} ({:?}, {} bytes)", r.file, r.kind, r.bytes);
     for m in &r.messages {
-        let _ = writeln!(
-            s,
-            "  {} {}: {} (bytes {}..{})",
-            m.id, m.name, m.count, m.first_offset, m.last_offset
-        );
+        let span = match (m.first_offset, m.last_offset) {
+            (Some(a), Some(b)) => format!(" (bytes {a}..{b})"),
+            _ => String::new(),
+        };
+        let _ = writeln!(s, "  {} {} {}: {}{span}", m.protocol, m.id, m.name, m.count);
     }
     for d in &r.data_ids {
         let _ = writeln!(
@@ -194,9 +194,9 @@ pub fn serial_inspect_text(r: &SerialInspectReport) -> String {
     let n = &r.nav;
     let _ = writeln!(
         s,
-        "  nav: {} samples, {} stamped by UtcTime, {} by SampleTimeFine, {} unstamped; {} attitudes, {} IMU, {} fixes",
+        "  nav: {} samples, {} stamped by device GNSS/UTC time, {} by the sample counter, {} unstamped; {} attitudes, {} IMU, {} fixes",
         n.samples,
-        n.stamped_utc,
+        n.stamped_gnss_time,
         n.stamped_sample_time,
         n.unstamped,
         n.attitudes,
@@ -249,8 +249,8 @@ pub fn run_summary(p: &ProcessorSummary) -> String {
             st.framing_errors,
             st.data_errors,
             st.message_errors,
-            st.startups_ok,
-            st.startups_failed
+            st.configured_ok,
+            st.configured_failed
         );
     }
     if !p.serial.is_empty() {

@@ -52,6 +52,9 @@ pub struct SerialConfigure {
     /// rate 0xFFFF (65535) means every sample.
     #[serde(default)]
     pub outputs: Option<Vec<[u32; 2]>>,
+    /// u-blox: the receiver port the daemon is wired to: `uart1` (default), `uart2`, `usb`.
+    #[serde(default)]
+    pub port: Option<String>,
     /// u-blox: measurement period in ms (CFG-RATE-MEAS).
     #[serde(default)]
     pub rate_ms: Option<u16>,
@@ -150,6 +153,9 @@ fn validate_configure(
             if c.rtcm_in.is_some() {
                 return wrong("rtcm_in", "is a u-blox key");
             }
+            if c.port.is_some() {
+                return wrong("port", "is a u-blox key");
+            }
             let Some(outputs) = &c.outputs else {
                 return wrong("outputs", "list at least one [data id, rate]");
             };
@@ -168,6 +174,11 @@ fn validate_configure(
         SerialKind::Ublox => {
             if c.outputs.is_some() {
                 return wrong("outputs", "is an Xsens key");
+            }
+            if let Some(p) = &c.port
+                && !["uart1", "uart2", "usb"].contains(&p.as_str())
+            {
+                return wrong("port", "must be `uart1`, `uart2` or `usb`");
             }
             if let Some(r) = c.rate_ms
                 && r < 25

@@ -5,6 +5,7 @@
 
 pub mod lever_arm;
 pub mod order;
+pub mod ublox;
 pub mod xsens;
 
 use std::sync::Arc;
@@ -15,6 +16,27 @@ use crate::time::{ClockSource, Stamp};
 
 pub use lever_arm::{LeverArm, LeverArmStatus};
 pub use order::{NavOrder, OrderStats};
+
+/// What a device's samples became, counted per device.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct NavStats {
+    /// Xsens: MTData2 messages; u-blox: navigation epochs (NAV-PVT).
+    pub samples: u64,
+    /// Stamped by the device's GNSS/UTC time (u-blox epoch time, Xsens valid UtcTime).
+    pub stamped_gnss_time: u64,
+    /// Stamped by the free-running sample counter mapped to host receive times.
+    pub stamped_sample_time: u64,
+    /// Samples that could not be stamped (dropped): no valid device time and, in a raw
+    /// log, no receive times to map a counter with.
+    pub unstamped: u64,
+    /// Orientation outputs in a reserved coordinate frame or not a rotation (dropped).
+    pub invalid_orientation: u64,
+    /// NAV-HPPOSLLH that refined the position of their epoch's fix.
+    pub high_precision: u64,
+    pub attitudes: u64,
+    pub imu_samples: u64,
+    pub fixes: u64,
+}
 
 /// RTK state of a fix (u-blox carrSoln).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]

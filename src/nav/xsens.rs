@@ -10,27 +10,15 @@ use twinfuse_xsens::{CoordinateFrame, Reals, Sample};
 
 use crate::time::{ClockSource, SensorClock, SensorTimebase, Stamp, Timestamp};
 
-use super::{Attitude, GnssFix, ImuSample, LeverArmStatus, NavData, NavRecord, RtkSolution};
+use super::{
+    Attitude, GnssFix, ImuSample, LeverArmStatus, NavData, NavRecord, NavStats, RtkSolution,
+};
 
 /// UtcTime counts 0.1 ms: a uniform quantisation of 100 us has a sigma of 100/sqrt(12) us.
 const UTC_SIGMA_NS: i64 = 28_868;
 const NS_PER_TICK: u64 = 100_000;
 /// SampleTimeFine wraps after one day on MTi 10/100-series devices (MT0101P).
 const TICKS_PER_DAY: i64 = 864_000_000;
-
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
-pub struct XsensNavStats {
-    pub samples: u64,
-    pub stamped_utc: u64,
-    pub stamped_sample_time: u64,
-    /// Samples with neither a valid UtcTime nor a mapped SampleTimeFine (dropped).
-    pub unstamped: u64,
-    /// Orientation outputs in a reserved coordinate frame or not a rotation (dropped).
-    pub invalid_orientation: u64,
-    pub attitudes: u64,
-    pub imu_samples: u64,
-    pub fixes: u64,
-}
 
 /// Unwraps the daily SampleTimeFine wrap; small backward steps (GNSS messages are stamped
 /// before the IMU message sent ahead of them) are not wraps.
@@ -61,7 +49,7 @@ pub struct XsensNav {
     ahrs_r_vehicle: UnitQuaternion<f64>,
     clock: SensorClock,
     ticks: TickUnwrap,
-    stats: XsensNavStats,
+    stats: NavStats,
 }
 
 impl XsensNav {
@@ -72,11 +60,11 @@ impl XsensNav {
             ahrs_r_vehicle: vehicle_r_ahrs.inverse(),
             clock: SensorClock::new(SensorTimebase::FreeRunning, host_sigma_ns),
             ticks: TickUnwrap::default(),
-            stats: XsensNavStats::default(),
+            stats: NavStats::default(),
         }
     }
 
-    pub fn stats(&self) -> XsensNavStats {
+    pub fn stats(&self) -> NavStats {
         self.stats
     }
 
@@ -161,7 +149,7 @@ impl XsensNav {
         if let Some(utc) = s.utc_time.filter(|u| u.is_valid_utc())
             && let Some(unix) = utc.unix_nanos()
         {
-            self.stats.stamped_utc += 1;
+            self.stats.stamped_gnss_time += 1;
             return Some(Stamp::new(
                 Timestamp::from_unix_utc_ns(unix),
                 UTC_SIGMA_NS,

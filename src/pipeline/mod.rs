@@ -14,6 +14,8 @@ pub mod serial_inspect;
 pub mod serial_live;
 pub mod serial_replay;
 pub mod serial_source;
+mod serial_ublox;
+mod serial_xsens;
 
 pub use build::{BuildError, SensorSetup, add_sinks, build_processor, load_sensors};
 pub use processor::{Processor, ProcessorSummary, ScanSummary, SensorReport};

@@ -8,7 +8,7 @@ use serde::Serialize;
 use twinfuse_xsens::{FramingStats, Inventory, UtcTime};
 
 use crate::config::{Config, DaemonConfig, SerialDeviceConfig, SerialKind};
-use crate::nav::xsens::XsensNavStats;
+use crate::nav::NavStats;
 
 use super::build::{BuildError, build_processor};
 use super::serial_replay::{LOG_CHUNK, SerialLog, SerialLogError, feed_serial_logs};
@@ -38,17 +38,22 @@ pub struct SerialInspectReport {
     pub error_list: Vec<SerialErrorEntry>,
     pub first: Option<TimePoint>,
     pub last: Option<TimePoint>,
-    pub nav: XsensNavStats,
+    pub nav: NavStats,
 }
 
 #[derive(Debug, Serialize)]
 pub struct MessageCount {
-    /// Message id as `0x36`.
+    /// `xbus`, `ubx`, `nmea` or `rtcm3`.
+    pub protocol: &'static str,
+    /// Xbus MID as `0x36`, UBX class/id as `0x01 0x07`, NMEA address (`GNGGA`), RTCM3
+    /// message number (`1005`; empty for a body too short to carry one).
     pub id: String,
-    pub name: &'static str,
+    /// Message name (`MTData2`, `NAV-PVT`); empty where the protocol names none.
+    pub name: String,
     pub count: u64,
-    pub first_offset: u64,
-    pub last_offset: u64,
+    /// Xbus only: stream byte offsets of the first and last message.
+    pub first_offset: Option<u64>,
+    pub last_offset: Option<u64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -77,13 +82,15 @@ pub struct ErrorCounts {
     pub unknown_packets: u64,
 }
 
-/// A device time: SampleTimeFine ticks (10 kHz), UtcTime as ISO text, and the TAI stamp of
-/// the first/last nav record (ns; `null` when no sample could be stamped).
+/// A device time: Xsens SampleTimeFine ticks (10 kHz) and UtcTime as ISO text, u-blox
+/// epoch on GPS time (ns since 1980-01-06), and the TAI stamp of the first/last nav record
+/// (ns; `null` when no sample could be stamped).
 #[derive(Debug, Serialize)]
 pub struct TimePoint {
     pub sample_time_fine: Option<u32>,
     pub utc: Option<String>,
     pub utc_valid: Option<bool>,
+    pub gps_ns: Option<i64>,
     pub tai_ns: Option<i64>,
 }
 
@@ -124,6 +131,15 @@ pub fn inspect_serial_log(
         }
         .into());
     };
+    if let Some(ubx) = &dev.ublox_stream {
+        return Ok(ublox_report(
+            path,
+            &dev.stats,
+            ubx,
+            dev.first_stamp,
+            dev.last_stamp,
+        ));
+    }
     let inv = dev.xsens_inventory.unwrap_or_default();
     let framing = dev.xsens_framing.unwrap_or_default();
     Ok(report(
@@ -162,6 +178,7 @@ fn report(
             sample_time_fine: fine,
             utc: utc.as_ref().map(utc_text),
             utc_valid: utc.map(|u| u.is_valid_utc()),
+            gps_ns: None,
             tai_ns: tai.map(|t| t.ns()),
         })
     };
@@ -173,11 +190,12 @@ fn report(
         messages: inv
             .mids()
             .map(|(mid, c)| MessageCount {
+                protocol: "xbus",
                 id: format!("{:#04x}", mid.raw()),
-                name: mid.name(),
+                name: mid.name().to_owned(),
                 count: c.count,
-                first_offset: c.first_offset,
-                last_offset: c.last_offset,
+                first_offset: Some(c.first_offset),
+                last_offset: Some(c.last_offset),
             })
             .collect(),
         data_ids: inv
@@ -206,6 +224,72 @@ fn report(
             inv.utc_time.map(|s| s.last),
             last_stamp,
         ),
+        nav: st.nav,
+    }
+}
+
+fn ublox_report(
+    path: &Path,
+    st: &super::serial_source::SerialDeviceStats,
+    ubx: &twinfuse_ubx::StreamStats,
+    first_stamp: Option<crate::time::Timestamp>,
+    last_stamp: Option<crate::time::Timestamp>,
+) -> SerialInspectReport {
+    let d = &ubx.demux;
+    let count = |protocol, id: String, name: &str, count| MessageCount {
+        protocol,
+        id,
+        name: name.to_owned(),
+        count,
+        first_offset: None,
+        last_offset: None,
+    };
+    let mut messages: Vec<MessageCount> = ubx
+        .ubx
+        .iter()
+        .map(|(&(class, id), &n)| {
+            let name = twinfuse_ubx::ubx_name(class, id).unwrap_or("");
+            count("ubx", format!("{class:#04x} {id:#04x}"), name, n)
+        })
+        .collect();
+    messages.extend(
+        ubx.nmea
+            .iter()
+            .map(|(a, &n)| count("nmea", a.clone(), "", n)),
+    );
+    messages.extend(ubx.rtcm3.iter().map(|(number, &n)| {
+        let id = number.map(|m| m.to_string()).unwrap_or_default();
+        count("rtcm3", id, "", n)
+    }));
+    let point = |gps: Option<twinfuse_ubx::GpsTime>, tai: Option<crate::time::Timestamp>| {
+        (gps.is_some() || tai.is_some()).then(|| TimePoint {
+            sample_time_fine: None,
+            utc: None,
+            utc_valid: None,
+            gps_ns: gps.map(|g| g.0),
+            tai_ns: tai.map(|t| t.ns()),
+        })
+    };
+    SerialInspectReport {
+        schema: SERIAL_INSPECT_SCHEMA,
+        file: path.display().to_string(),
+        kind: SerialKind::Ublox,
+        bytes: st.bytes,
+        messages,
+        data_ids: Vec::new(),
+        errors: ErrorCounts {
+            checksum: d.checksum_errors(),
+            skipped_runs: d.garbage_runs,
+            skipped_bytes: d.garbage_bytes,
+            length: d.length_errors(),
+            truncated: u64::from(d.truncated_bytes > 0),
+            data: ubx.decode_errors,
+            message: 0,
+            unknown_packets: ubx.unknown_codes,
+        },
+        error_list: st.errors.clone(),
+        first: point(ubx.first_epoch, first_stamp),
+        last: point(ubx.last_epoch, last_stamp),
         nav: st.nav,
     }
 }

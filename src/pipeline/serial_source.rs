@@ -1,24 +1,21 @@
 //! The serial devices inside the processing loop: each `[[serial]]` device's chunks go
-//! through its sans-IO driver (Xsens `Decoder`, start-up `Startup`), samples become nav
-//! records on TAI, and [`SerialInput`] releases them in sample-time order with the GNSS
-//! lever arm applied. Bytes for the devices wait in an outbox that ingest writes.
+//! through its sans-IO driver (`serial_ublox`, `serial_xsens`), samples become nav records
+//! on TAI, and [`SerialInput`] releases them in sample-time order with the GNSS lever arm
+//! applied. Bytes for the devices (configuration) wait in an outbox that ingest writes.
 
 use std::sync::Arc;
 use std::time::Duration;
 
 use nalgebra::Vector3;
-use twinfuse_xsens::{
-    Decoder, Frame, FramingError, OutputConfiguration, OutputSetting, Reply, Startup,
-    StartupPolicy, xdi::DataId,
-};
 
-use crate::config::{Config, SerialDeviceConfig, SerialKind};
+use crate::config::{Config, SerialKind};
 use crate::ingest::SerialChunk;
-use crate::nav::xsens::{XsensNav, XsensNavStats};
-use crate::nav::{
-    Attitude, LeverArm, NavData, NavOrder, NavRecord, OrderStats, order::DEFAULT_WINDOW_NS,
-};
+use crate::nav::order::DEFAULT_WINDOW_NS;
+use crate::nav::{Attitude, LeverArm, NavData, NavOrder, NavRecord, NavStats, OrderStats};
 use crate::time::Timestamp;
+
+use super::serial_ublox::UbloxDevice;
+use super::serial_xsens::XsensDevice;
 
 /// Errors kept per device with their offsets (all are counted).
 const KEPT_ERRORS: usize = 100;
@@ -27,10 +24,8 @@ const LOGGED_ERRORS: u64 = 20;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SerialSetupError {
-    #[error("serial[{index}] `{name}`: kind `ublox` needs the u-blox driver, not in this build")]
-    UbloxUnavailable { index: usize, name: String },
-    #[error("serial[{index}].configure.outputs: {message}")]
-    Outputs { index: usize, message: String },
+    #[error("serial[{index}].configure: {message}")]
+    Config { index: usize, message: String },
 }
 
 /// A decode error of one device, placed in its stream.
@@ -50,14 +45,18 @@ pub struct SerialDeviceStats {
     pub sessions: u32,
     /// Partial messages dropped because the device reconnected.
     pub dropped_partial: u64,
+    /// Bytes that formed no valid frame (checksum, length, noise, truncation).
     pub framing_errors: u64,
-    /// MTData2 payloads that broke off (the packets before the fault were kept).
+    /// Valid frames whose payload did not decode (Xsens: the packets before the fault are
+    /// kept).
     pub data_errors: u64,
-    /// Replies whose payload did not fit their message id.
+    /// Xsens replies whose payload did not fit their message id.
     pub message_errors: u64,
-    pub startups_ok: u64,
-    pub startups_failed: u64,
-    pub nav: XsensNavStats,
+    pub configured_ok: u64,
+    pub configured_failed: u64,
+    /// u-blox configuration keys the receiver refused (ACK-NAK).
+    pub config_rejected_keys: u64,
+    pub nav: NavStats,
     /// The first errors with their stream offsets.
     pub errors: Vec<SerialErrorEntry>,
 }
@@ -68,34 +67,51 @@ pub struct SerialDeviceReport {
     pub name: String,
     pub kind: SerialKind,
     pub stats: SerialDeviceStats,
-    /// What the Xsens stream held (MIDs, XDIs, first/last device time).
+    /// Xsens: what the stream held (MIDs, XDIs, first/last device time).
     pub xsens_inventory: Option<twinfuse_xsens::Inventory>,
-    /// Framing counters of the newest connection's decoder (the whole log in replay).
+    /// Xsens: framing counters of the newest connection (the whole log in replay).
     pub xsens_framing: Option<twinfuse_xsens::FramingStats>,
+    /// u-blox: counts per message type, errors and first/last epoch of the newest connection.
+    pub ublox_stream: Option<twinfuse_ubx::StreamStats>,
     pub first_stamp: Option<Timestamp>,
     pub last_stamp: Option<Timestamp>,
 }
 
-struct XsensDevice {
-    decoder: Decoder,
-    /// Stream offset of the first byte this decoder saw (a reconnect starts a new one).
-    base_offset: u64,
-    nav: XsensNav,
-    outputs: Option<OutputConfiguration>,
-    startup: Option<Startup>,
-    /// A reply re-framed for the start-up machine, reused.
-    reply_frame: Vec<u8>,
+/// Where a device's drivers report errors: its name and counters.
+pub(super) struct DeviceLog<'a> {
+    pub name: &'a str,
+    pub stats: &'a mut SerialDeviceStats,
+}
+
+impl DeviceLog<'_> {
+    /// Logs (the first few) and keeps (the first hundred) one error at stream byte `offset`.
+    pub fn error(&mut self, offset: u64, e: impl std::fmt::Display) {
+        let s = &*self.stats;
+        if s.framing_errors + s.data_errors + s.message_errors <= LOGGED_ERRORS {
+            tracing::warn!(device = %self.name, offset, "serial decode error: {e}");
+        }
+        if self.stats.errors.len() < KEPT_ERRORS {
+            self.stats.errors.push(SerialErrorEntry {
+                offset,
+                message: e.to_string(),
+            });
+        }
+    }
+}
+
+enum Driver {
+    Ublox(Box<UbloxDevice>),
+    Xsens(Box<XsensDevice>),
 }
 
 struct Device {
     name: String,
     kind: SerialKind,
     session: u32,
-    xsens: XsensDevice,
+    driver: Driver,
     stats: SerialDeviceStats,
     first_stamp: Option<Timestamp>,
     last_stamp: Option<Timestamp>,
-    host_sigma_ns: i64,
 }
 
 /// All serial devices of a config; see the module docs.
@@ -123,27 +139,31 @@ impl Default for SerialInput {
     }
 }
 
-fn outputs_of(
-    index: usize,
-    d: &SerialDeviceConfig,
-) -> Result<Option<OutputConfiguration>, SerialSetupError> {
-    let Some(list) = d.configure.as_ref().and_then(|c| c.outputs.as_ref()) else {
-        return Ok(None);
-    };
-    // Validation bounded both to 16 bits.
-    let settings: Vec<OutputSetting> = list
-        .iter()
-        .map(|[id, rate]| OutputSetting {
-            id: DataId(*id as u16),
-            rate_hz: *rate as u16,
-        })
-        .collect();
-    OutputConfiguration::new(&settings)
-        .map(Some)
-        .map_err(|e| SerialSetupError::Outputs {
-            index,
-            message: e.to_string(),
-        })
+/// The sinks of records leaving a device: first/last stamp, then the order stage, whose
+/// releases get their lever arm.
+struct Flow<'a> {
+    first: &'a mut Option<Timestamp>,
+    last: &'a mut Option<Timestamp>,
+    order: &'a mut NavOrder,
+    levers: &'a [(Arc<str>, LeverArm)],
+    attitude: &'a mut Option<(Timestamp, Attitude)>,
+    released: &'a mut Vec<NavRecord>,
+}
+
+impl Flow<'_> {
+    fn accept(&mut self, r: NavRecord) {
+        let t = r.stamp.t;
+        self.first.get_or_insert(t);
+        *self.last = Some(self.last.map_or(t, |l| l.max(t)));
+        let Self {
+            order,
+            levers,
+            attitude,
+            released,
+            ..
+        } = self;
+        order.push(r, &mut |r| release_one(r, levers, attitude, released));
+    }
 }
 
 impl SerialInput {
@@ -151,12 +171,6 @@ impl SerialInput {
         let host_sigma_ns = (cfg.daemon.host_clock_sigma_ms * 1e6) as i64;
         let mut input = Self::default();
         for (index, d) in cfg.serial.iter().enumerate() {
-            if d.kind == SerialKind::Ublox {
-                return Err(SerialSetupError::UbloxUnavailable {
-                    index,
-                    name: d.name.clone(),
-                });
-            }
             if let Some(l) = d.lever_arm {
                 input.levers.push((
                     d.name.as_str().into(),
@@ -166,23 +180,20 @@ impl SerialInput {
                     },
                 ));
             }
-            let mounting = d.extrinsic.unwrap_or_default().vehicle_t_sensor().rotation;
+            let driver = match d.kind {
+                SerialKind::Ublox => Driver::Ublox(Box::new(UbloxDevice::new(index, d)?)),
+                SerialKind::Xsens => {
+                    Driver::Xsens(Box::new(XsensDevice::new(index, d, host_sigma_ns)?))
+                }
+            };
             input.devices.push(Device {
                 name: d.name.clone(),
                 kind: d.kind,
                 session: 0,
-                xsens: XsensDevice {
-                    decoder: Decoder::new(),
-                    base_offset: 0,
-                    nav: XsensNav::new(&d.name, mounting, host_sigma_ns),
-                    outputs: outputs_of(index, d)?,
-                    startup: None,
-                    reply_frame: Vec::with_capacity(256),
-                },
+                driver,
                 stats: SerialDeviceStats::default(),
                 first_stamp: None,
                 last_stamp: None,
-                host_sigma_ns,
             });
         }
         Ok(input)
@@ -194,10 +205,6 @@ impl SerialInput {
 
     pub fn len(&self) -> usize {
         self.devices.len()
-    }
-
-    pub fn device_names(&self) -> impl Iterator<Item = &str> {
-        self.devices.iter().map(|d| d.name.as_str())
     }
 
     pub fn order_stats(&self) -> OrderStats {
@@ -220,11 +227,15 @@ impl SerialInput {
         let Some(d) = self.devices.get_mut(i) else {
             return;
         };
-        if let Some(outputs) = d.xsens.outputs {
-            tracing::info!(device = %d.name, "configuring the output: GoToConfig, ReqDID, SetOutputConfiguration, GoToMeasurement");
-            d.xsens.startup = Some(Startup::new(outputs, StartupPolicy::default(), now));
+        let mut log = DeviceLog {
+            name: &d.name,
+            stats: &mut d.stats,
+        };
+        match &mut d.driver {
+            Driver::Ublox(u) => u.start(&mut log),
+            Driver::Xsens(x) => x.start(&log, now),
         }
-        self.collect_transmit(i);
+        self.collect_transmit(i, now);
     }
 
     /// One chunk read from device `device`; `now` is the loop's monotonic time.
@@ -236,22 +247,19 @@ impl SerialInput {
             let reconnect = d.session != 0;
             d.session = chunk.session;
             d.stats.sessions += 1;
-            d.xsens.base_offset = chunk.offset;
+            let mut log = DeviceLog {
+                name: &d.name,
+                stats: &mut d.stats,
+            };
+            match (&mut d.driver, reconnect) {
+                (Driver::Ublox(u), true) => u.reconnect(chunk.offset, &mut log),
+                (Driver::Xsens(x), true) => x.reconnect(chunk.offset, &mut log),
+                (Driver::Ublox(u), false) => u.set_base(chunk.offset),
+                (Driver::Xsens(x), false) => x.set_base(chunk.offset),
+            }
             if reconnect {
-                // What the old connection left half-received can never complete.
-                let mut partial = 0;
-                d.xsens.decoder.finish(0, |o| {
-                    if matches!(
-                        o,
-                        twinfuse_xsens::Output::Framing(FramingError::Truncated { .. })
-                    ) {
-                        partial += 1;
-                    }
-                });
-                d.stats.dropped_partial += partial;
-                d.xsens.decoder = Decoder::new();
-                d.xsens.nav.reset_clock(d.host_sigma_ns);
                 tracing::info!(device = %d.name, session = chunk.session, "device reconnected");
+                // A replugged device may have lost a RAM configuration.
                 self.start_device(device, now);
             }
         }
@@ -268,23 +276,54 @@ impl SerialInput {
         };
         d.stats.chunks += 1;
         d.stats.bytes += chunk.bytes.len() as u64;
-        let mut release = |r: NavRecord| release_one(r, levers, attitude, released);
-        push_xsens(d, &chunk.bytes, chunk.host_rx, now, order, &mut release);
-        self.collect_transmit(device);
+        let mut flow = Flow {
+            first: &mut d.first_stamp,
+            last: &mut d.last_stamp,
+            order,
+            levers,
+            attitude,
+            released,
+        };
+        let mut log = DeviceLog {
+            name: &d.name,
+            stats: &mut d.stats,
+        };
+        let mut accept = |r| flow.accept(r);
+        match &mut d.driver {
+            Driver::Ublox(u) => u.push(&chunk.bytes, &mut log, &mut accept),
+            Driver::Xsens(x) => x.push(&chunk.bytes, chunk.host_rx, now, &mut log, &mut accept),
+        }
+        self.collect_transmit(device, now);
     }
 
-    /// Start-up deadlines: retries and timeouts of device configuration.
+    /// Configuration deadlines: resends and timeouts.
     pub fn handle_timeout(&mut self, now: Duration) {
         for i in 0..self.devices.len() {
-            if let Some(s) = &mut self.devices[i].xsens.startup {
-                s.handle_timeout(now);
+            let d = &mut self.devices[i];
+            let mut log = DeviceLog {
+                name: &d.name,
+                stats: &mut d.stats,
+            };
+            match &mut d.driver {
+                Driver::Ublox(u) => u.handle_timeout(now, &mut log),
+                Driver::Xsens(x) => x.handle_timeout(now, &mut log),
             }
-            check_startup(&mut self.devices[i]);
-            self.collect_transmit(i);
+            self.collect_transmit(i, now);
         }
     }
 
-    /// Bytes to write to a device, with its index.
+    /// The earliest configuration deadline of any device.
+    pub fn poll_timeout(&self) -> Option<Duration> {
+        self.devices
+            .iter()
+            .filter_map(|d| match &d.driver {
+                Driver::Ublox(u) => u.poll_timeout(),
+                Driver::Xsens(x) => x.poll_timeout(),
+            })
+            .min()
+    }
+
+    /// Bytes to write to a device, with its index, oldest first.
     pub fn poll_transmit(&mut self) -> Option<(usize, Vec<u8>)> {
         if self.outbox.is_empty() {
             None
@@ -309,69 +348,68 @@ impl SerialInput {
             ..
         } = self;
         for d in devices.iter_mut() {
-            let Device {
-                name, xsens, stats, ..
-            } = d;
-            let base = xsens.base_offset;
-            xsens.decoder.finish(0, |o| {
-                if let twinfuse_xsens::Output::Framing(e) = o {
-                    stats.framing_errors += 1;
-                    note_error(stats, name, base + e.offset(), e);
-                }
-            });
+            let mut flow = Flow {
+                first: &mut d.first_stamp,
+                last: &mut d.last_stamp,
+                order,
+                levers,
+                attitude,
+                released,
+            };
+            let mut log = DeviceLog {
+                name: &d.name,
+                stats: &mut d.stats,
+            };
+            match &mut d.driver {
+                Driver::Ublox(u) => u.finish(&mut log, &mut |r| flow.accept(r)),
+                Driver::Xsens(x) => x.finish(&mut log),
+            }
         }
         order.flush(&mut |r| release_one(r, levers, attitude, released));
         devices
             .iter()
-            .map(|d| SerialDeviceReport {
-                name: d.name.clone(),
-                kind: d.kind,
-                stats: SerialDeviceStats {
-                    nav: d.xsens.nav.stats(),
-                    ..d.stats.clone()
-                },
-                xsens_inventory: Some(d.xsens.decoder.inventory().clone()),
-                xsens_framing: Some(d.xsens.decoder.framing().clone()),
-                first_stamp: d.first_stamp,
-                last_stamp: d.last_stamp,
+            .map(|d| {
+                let (nav, inv, framing, ubx) = match &d.driver {
+                    Driver::Ublox(u) => (u.nav.stats(), None, None, Some(u.stream_stats())),
+                    Driver::Xsens(x) => (
+                        x.nav.stats(),
+                        Some(x.inventory().clone()),
+                        Some(x.framing()),
+                        None,
+                    ),
+                };
+                SerialDeviceReport {
+                    name: d.name.clone(),
+                    kind: d.kind,
+                    stats: SerialDeviceStats {
+                        nav,
+                        ..d.stats.clone()
+                    },
+                    xsens_inventory: inv,
+                    xsens_framing: framing,
+                    ublox_stream: ubx,
+                    first_stamp: d.first_stamp,
+                    last_stamp: d.last_stamp,
+                }
             })
             .collect()
     }
 
-    fn collect_transmit(&mut self, i: usize) {
+    fn collect_transmit(&mut self, i: usize, now: Duration) {
         let Some(d) = self.devices.get_mut(i) else {
             return;
         };
-        if let Some(s) = &mut d.xsens.startup
-            && let Some(bytes) = s.poll_transmit()
-        {
-            self.outbox.push((i, bytes.to_vec()));
+        let bytes = match &mut d.driver {
+            Driver::Ublox(u) => u.poll_transmit(now),
+            Driver::Xsens(x) => x.poll_transmit(),
+        };
+        if let Some(b) = bytes {
+            self.outbox.push((i, b));
         }
     }
-
-    /// The earliest start-up deadline of any device.
-    pub fn poll_timeout(&self) -> Option<Duration> {
-        self.devices
-            .iter()
-            .filter_map(|d| d.xsens.startup.as_ref().and_then(Startup::poll_timeout))
-            .min()
-    }
 }
 
-fn note_error(stats: &mut SerialDeviceStats, device: &str, offset: u64, e: impl std::fmt::Display) {
-    let n = stats.framing_errors + stats.data_errors + stats.message_errors;
-    if n <= LOGGED_ERRORS {
-        tracing::warn!(%device, offset, "serial decode error: {e}");
-    }
-    if stats.errors.len() < KEPT_ERRORS {
-        stats.errors.push(SerialErrorEntry {
-            offset,
-            message: e.to_string(),
-        });
-    }
-}
-
-/// A record leaves the order buffer: attitudes are remembered, fixes get their lever arm.
+/// A record leaves the order stage: attitudes are remembered, fixes get their lever arm.
 fn release_one(
     mut r: NavRecord,
     levers: &[(Arc<str>, LeverArm)],
@@ -388,126 +426,4 @@ fn release_one(
         NavData::Imu(_) => {}
     }
     released.push(r);
-}
-
-fn push_xsens(
-    d: &mut Device,
-    bytes: &[u8],
-    host_rx: Option<Timestamp>,
-    now: Duration,
-    order: &mut NavOrder,
-    release: &mut impl FnMut(NavRecord),
-) {
-    let Device {
-        name,
-        xsens,
-        stats,
-        first_stamp,
-        last_stamp,
-        ..
-    } = d;
-    let XsensDevice {
-        decoder,
-        base_offset,
-        nav,
-        startup,
-        reply_frame,
-        ..
-    } = xsens;
-    let base = *base_offset;
-    let mut accept = |r: NavRecord| {
-        let t = r.stamp.t;
-        first_stamp.get_or_insert(t);
-        *last_stamp = Some(last_stamp.map_or(t, |l| l.max(t)));
-        order.push(r, release);
-    };
-    let rx_ns = host_rx.map_or(0, Timestamp::ns);
-    decoder.push(bytes, rx_ns, |out| match out {
-        twinfuse_xsens::Output::Data { sample, .. } => nav.records(sample, host_rx, &mut accept),
-        twinfuse_xsens::Output::PartialData {
-            offset,
-            payload_offset,
-            sample,
-            error,
-        } => {
-            stats.data_errors += 1;
-            let at = base + offset + payload_offset as u64;
-            note_error(
-                stats,
-                name,
-                base + offset,
-                format_args!(
-                    "MTData2 at stream byte {}: {error} (payload starts at byte {at})",
-                    base + offset
-                ),
-            );
-            nav.records(sample, host_rx, &mut accept);
-        }
-        twinfuse_xsens::Output::Reply { reply, .. } => {
-            if let Some(s) = startup.as_mut() {
-                feed_reply(s, reply, reply_frame, now);
-            }
-        }
-        twinfuse_xsens::Output::Other {
-            offset,
-            frame,
-            error,
-        } => {
-            if let Some(e) = error {
-                stats.message_errors += 1;
-                note_error(
-                    stats,
-                    name,
-                    base + offset,
-                    format_args!("{:?} at stream byte {}: {e}", frame.mid(), base + offset),
-                );
-            }
-        }
-        twinfuse_xsens::Output::Framing(e) => {
-            stats.framing_errors += 1;
-            // The driver counts from this connection's first byte, the stream from the first
-            // byte ever read: after a reconnect the two differ.
-            if base == 0 {
-                note_error(stats, name, e.offset(), e);
-            } else {
-                let at = base + e.offset();
-                note_error(
-                    stats,
-                    name,
-                    at,
-                    format_args!("{e} (connection offset; stream byte {at})"),
-                );
-            }
-        }
-    });
-    check_startup(d);
-}
-
-/// The decoder parsed the reply already; the start-up machine takes frames, so the reply
-/// is framed again (rare: a handful per start-up).
-fn feed_reply(s: &mut Startup, reply: Reply, scratch: &mut Vec<u8>, now: Duration) {
-    scratch.clear();
-    if reply.emit(scratch).is_ok()
-        && let Ok(frame) = Frame::new_checked(&scratch[..])
-    {
-        s.handle_frame(&frame, now);
-    }
-}
-
-fn check_startup(d: &mut Device) {
-    let Some(s) = &d.xsens.startup else {
-        return;
-    };
-    match s.outcome() {
-        None => return,
-        Some(Ok(r)) => {
-            d.stats.startups_ok += 1;
-            tracing::info!(device = %d.name, device_id = ?r.device_id, outputs = r.applied.settings().len(), sends = r.sends, "device configured");
-        }
-        Some(Err(e)) => {
-            d.stats.startups_failed += 1;
-            tracing::warn!(device = %d.name, "device configuration failed: {e}");
-        }
-    }
-    d.xsens.startup = None;
 }

@@ -1,0 +1,216 @@
+//! One u-blox receiver inside [`super::serial_source::SerialInput`]: the driver's
+//! `GnssDecoder` (UBX/NMEA/RTCM3 demux and typed UBX), the `Configurator` that sends the
+//! rover CFG-VALSETs at start and checks each ACK, and `UbloxNav` making fixes.
+
+use std::time::Duration;
+
+use twinfuse_ubx::{
+    Configurator, DecodeError, FrameErrorKind, GnssDecoder, Layers, Outcome, OutputMessage, Port,
+    RoverConfig, StreamStats,
+};
+
+use crate::config::{SerialConfigure, SerialDeviceConfig};
+use crate::nav::NavRecord;
+use crate::nav::ublox::UbloxNav;
+
+use super::serial_source::{DeviceLog, SerialSetupError};
+
+/// Per CFG-VALSET: u-blox answer within about a second.
+const CONFIG_TIMEOUT: Duration = Duration::from_secs(1);
+const CONFIG_ATTEMPTS: u8 = 3;
+
+pub(super) struct UbloxDevice {
+    decoder: GnssDecoder,
+    base_offset: u64,
+    pub(super) nav: UbloxNav,
+    rover: Option<RoverConfig>,
+    configurator: Option<Configurator>,
+}
+
+fn message_of(name: &str) -> Option<OutputMessage> {
+    use OutputMessage::*;
+    Some(match name {
+        "nav_pvt" => NavPvt,
+        "nav_hpposllh" => NavHpPosLlh,
+        "nav_timeutc" => NavTimeUtc,
+        "nav_timels" => NavTimeLs,
+        "nav_cov" => NavCov,
+        "nav_relposned" => NavRelPosNed,
+        "nav_eoe" => NavEoe,
+        "tim_tp" => TimTp,
+        _ => return None,
+    })
+}
+
+/// The rover setup the config asks for: the driver's ZED-F9P defaults with the keys given.
+pub(super) fn rover_of(c: &SerialConfigure) -> RoverConfig {
+    let port = match c.port.as_deref() {
+        Some("uart2") => Port::Uart2,
+        Some("usb") => Port::Usb,
+        _ => Port::Uart1,
+    };
+    let mut rover = RoverConfig::zed_f9p_rover(port);
+    if let Some(ms) = c.rate_ms {
+        rover.meas_period_ms = ms;
+    }
+    if let Some(names) = &c.messages {
+        // Validation accepted only known names; anything else is not sent.
+        rover.messages = names
+            .iter()
+            .filter_map(|n| message_of(n))
+            .map(|m| (m, 1))
+            .collect();
+    }
+    if let Some(nmea) = c.nmea_out {
+        rover.output.nmea = nmea;
+    }
+    if let Some(rtcm) = c.rtcm_in {
+        rover.input.rtcm3 = rtcm;
+    }
+    rover.layers = Layers::RAM;
+    rover
+}
+
+impl UbloxDevice {
+    pub(super) fn new(index: usize, d: &SerialDeviceConfig) -> Result<Self, SerialSetupError> {
+        let rover = d.configure.as_ref().map(rover_of);
+        if let Some(r) = &rover {
+            r.items().map_err(|e| SerialSetupError::Config {
+                index,
+                message: e.to_string(),
+            })?;
+        }
+        Ok(Self {
+            decoder: GnssDecoder::new(),
+            base_offset: 0,
+            nav: UbloxNav::new(&d.name),
+            rover,
+            configurator: None,
+        })
+    }
+
+    pub(super) fn stream_stats(&self) -> StreamStats {
+        self.decoder.stats()
+    }
+
+    pub(super) fn start(&mut self, log: &mut DeviceLog<'_>) {
+        let Some(rover) = &self.rover else {
+            return;
+        };
+        let made = rover.items().and_then(|items| {
+            Configurator::new(rover.layers, &items, CONFIG_TIMEOUT, CONFIG_ATTEMPTS)
+        });
+        match made {
+            Ok(c) => {
+                tracing::info!(device = %log.name, keys = c.progress().1, "configuring the receiver: one CFG-VALSET per key");
+                self.configurator = Some(c);
+            }
+            Err(e) => {
+                log.stats.configured_failed += 1;
+                tracing::warn!(device = %log.name, "receiver configuration not sent: {e}");
+            }
+        }
+    }
+
+    pub(super) fn reconnect(&mut self, offset: u64, log: &mut DeviceLog<'_>) {
+        self.decoder.finish();
+        while let Some(out) = self.decoder.next() {
+            if let twinfuse_ubx::Output::FrameError(e) = out
+                && e.kind == FrameErrorKind::Truncated
+            {
+                log.stats.dropped_partial += 1;
+            }
+        }
+        self.decoder = GnssDecoder::new();
+        self.base_offset = offset;
+    }
+
+    pub(super) fn set_base(&mut self, offset: u64) {
+        self.base_offset = offset;
+    }
+
+    pub(super) fn push(
+        &mut self,
+        bytes: &[u8],
+        log: &mut DeviceLog<'_>,
+        accept: &mut impl FnMut(NavRecord),
+    ) {
+        self.decoder.push(bytes);
+        self.drain(log, accept);
+        self.check_config(log);
+    }
+
+    fn drain(&mut self, log: &mut DeviceLog<'_>, accept: &mut impl FnMut(NavRecord)) {
+        let base = self.base_offset;
+        while let Some(out) = self.decoder.next() {
+            match out {
+                twinfuse_ubx::Output::Ubx(m) => {
+                    if let Some(c) = &mut self.configurator {
+                        c.handle_message(&m.message);
+                    }
+                    self.nav.message(&m.message, m.epoch, accept);
+                }
+                twinfuse_ubx::Output::Nmea(_) | twinfuse_ubx::Output::Rtcm3(_) => {}
+                twinfuse_ubx::Output::FrameError(e) => {
+                    log.stats.framing_errors += 1;
+                    log.error(base + e.offset, e);
+                }
+                twinfuse_ubx::Output::DecodeError(e) => {
+                    log.stats.data_errors += 1;
+                    let (DecodeError::PayloadLength { offset, .. }
+                    | DecodeError::Field { offset, .. }) = e;
+                    log.error(base + offset, e);
+                }
+            }
+        }
+    }
+
+    pub(super) fn finish(&mut self, log: &mut DeviceLog<'_>, accept: &mut impl FnMut(NavRecord)) {
+        self.decoder.finish();
+        self.drain(log, accept);
+        self.nav.flush(accept);
+    }
+
+    pub(super) fn poll_transmit(&mut self, now: Duration) -> Option<Vec<u8>> {
+        self.configurator
+            .as_mut()
+            .and_then(|c| c.poll_transmit(now))
+            .map(<[u8]>::to_vec)
+    }
+
+    pub(super) fn poll_timeout(&self) -> Option<Duration> {
+        self.configurator
+            .as_ref()
+            .and_then(Configurator::poll_timeout)
+    }
+
+    pub(super) fn handle_timeout(&mut self, now: Duration, log: &mut DeviceLog<'_>) {
+        if let Some(c) = &mut self.configurator {
+            c.handle_timeout(now);
+        }
+        self.check_config(log);
+    }
+
+    fn check_config(&mut self, log: &mut DeviceLog<'_>) {
+        let Some(c) = &self.configurator else {
+            return;
+        };
+        match c.outcome() {
+            Outcome::InProgress => return,
+            Outcome::Done { rejected } => {
+                log.stats.configured_ok += 1;
+                log.stats.config_rejected_keys += rejected.len() as u64;
+                for k in rejected {
+                    tracing::warn!(device = %log.name, key = format_args!("{:#010x}", k.key_id), "receiver refused (ACK-NAK) key {:?}", k.key);
+                }
+                tracing::info!(device = %log.name, keys = c.progress().1, refused = rejected.len(), "receiver configured");
+            }
+            Outcome::Aborted { at, rejected } => {
+                log.stats.configured_failed += 1;
+                log.stats.config_rejected_keys += rejected.len() as u64;
+                tracing::warn!(device = %log.name, key = format_args!("{:#010x}", at.key_id), "receiver configuration aborted at {:?}: {:?}", at.key, at.reason);
+            }
+        }
+        self.configurator = None;
+    }
+}
