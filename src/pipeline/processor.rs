@@ -167,6 +167,19 @@ impl Processor {
         self.send_nav();
     }
 
+    /// Replay: the raw log of serial device `device` ended (it holds the others back no
+    /// longer).
+    pub fn serial_log_done(&mut self, device: usize) {
+        self.serial.log_done(device);
+        self.send_nav();
+    }
+
+    /// Live: nav records older than `t` go out even if a silent device would hold them.
+    pub fn serial_release_before(&mut self, t: Timestamp) {
+        self.serial.release_before(t);
+        self.send_nav();
+    }
+
     fn send_nav(&mut self) {
         let Self {
             serial,

@@ -45,7 +45,7 @@ pub struct SerialInspectReport {
 pub struct MessageCount {
     /// `xbus`, `ubx`, `nmea` or `rtcm3`.
     pub protocol: &'static str,
-    /// Xbus MID as `0x36`, UBX class/id as `0x01 0x07`, NMEA address (`GNGGA`), RTCM3
+    /// Xbus MID as `0x36`, UBX class/id as `0x01 0x07` (upper-case hex), NMEA address (`GNGGA`), RTCM3
     /// message number (`1005`; empty for a body too short to carry one).
     pub id: String,
     /// Message name (`MTData2`, `NAV-PVT`); empty where the protocol names none.
@@ -249,7 +249,7 @@ fn ublox_report(
         .iter()
         .map(|(&(class, id), &n)| {
             let name = twinfuse_ubx::ubx_name(class, id).unwrap_or("");
-            count("ubx", format!("{class:#04x} {id:#04x}"), name, n)
+            count("ubx", format!("0x{class:02X} 0x{id:02X}"), name, n)
         })
         .collect();
     messages.extend(

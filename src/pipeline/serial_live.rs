@@ -26,9 +26,13 @@ pub struct SerialPortHandle {
     pub queue: QueueSink<SerialChunk>,
 }
 
+/// How long a nav record may wait for a silent device before it goes out anyway.
+const MAX_HOLD_NS: i64 = 2_000_000_000;
+
 pub struct SerialPorts {
     ports: Vec<Port>,
     started: Instant,
+    clock: fn() -> Timestamp,
 }
 
 impl SerialPorts {
@@ -44,6 +48,7 @@ impl SerialPorts {
         Ok(Self {
             ports,
             started: Instant::now(),
+            clock,
         })
     }
 
@@ -74,6 +79,7 @@ impl SerialPorts {
                 p.handle_serial(i, &chunk, now);
             }
         }
+        p.serial_release_before((self.clock)().saturating_add_ns(-MAX_HOLD_NS));
         if p.serial_mut().poll_timeout().is_some_and(|d| d <= now) {
             p.serial_mut().handle_timeout(now);
         }

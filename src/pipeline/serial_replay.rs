@@ -68,6 +68,12 @@ pub fn feed_serial_logs(
             source,
         })?;
         data.push((bytes, 0usize));
+        p.serial_mut().expect_log(log.device);
+    }
+    for (log, (bytes, _)) in logs.iter().zip(&data) {
+        if bytes.is_empty() {
+            p.serial_log_done(log.device);
+        }
     }
     loop {
         // The log whose device is furthest behind in sample time goes next (no time yet
@@ -88,7 +94,11 @@ pub fn feed_serial_logs(
             bytes: bytes[*at..end].to_vec(),
         };
         *at = end;
+        let done = end == bytes.len();
         p.handle_serial(logs[i].device, &piece, Duration::ZERO);
+        if done {
+            p.serial_log_done(logs[i].device);
+        }
     }
     Ok(())
 }

@@ -296,6 +296,41 @@ impl SerialInput {
         self.collect_transmit(device, now);
     }
 
+    /// Replay: device `device` has a log to come; records wait for it (sample-time order
+    /// across logs read one chunk at a time).
+    pub fn expect_log(&mut self, device: usize) {
+        if let Some(d) = self.devices.get(device) {
+            self.order.expect(&d.name);
+        }
+    }
+
+    /// Replay: the log of `device` ended.
+    pub fn log_done(&mut self, device: usize) {
+        let Some(d) = self.devices.get(device) else {
+            return;
+        };
+        let Self {
+            levers,
+            order,
+            attitude,
+            released,
+            ..
+        } = self;
+        order.source_done(&d.name, &mut |r| release_one(r, levers, attitude, released));
+    }
+
+    /// Live: releases records older than `t` even if a silent device holds them back.
+    pub fn release_before(&mut self, t: Timestamp) {
+        let Self {
+            levers,
+            order,
+            attitude,
+            released,
+            ..
+        } = self;
+        order.release_before(t, &mut |r| release_one(r, levers, attitude, released));
+    }
+
     /// Configuration deadlines: resends and timeouts.
     pub fn handle_timeout(&mut self, now: Duration) {
         for i in 0..self.devices.len() {
