@@ -126,38 +126,26 @@ pub fn detect_serial_log(path: &Path) -> Option<SerialKind> {
             xbus += 1;
         }
     }
-    if xbus >= 2 {
+    // Either protocol can fake the other's frame by chance; the one with more wins.
+    let ubx = ubx_frames(&head);
+    if xbus >= 2 && xbus > ubx {
         return Some(SerialKind::Xsens);
     }
-    if has_ubx_frame(&head)
-        || path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("ubx"))
-    {
-        return Some(SerialKind::Ublox);
-    }
-    None
+    let ubx_name = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("ubx"));
+    (ubx > 0 || ubx_name).then_some(SerialKind::Ublox)
 }
 
-/// A UBX frame with a valid Fletcher checksum somewhere in `b`. Only for telling a .ubx
-/// log apart; decoding belongs to the u-blox driver, which this build does not have yet.
-fn has_ubx_frame(b: &[u8]) -> bool {
-    (0..b.len().saturating_sub(8)).any(|i| {
-        let Some(&[0xB5, 0x62, _, _, l0, l1]) = b.get(i..i + 6) else {
-            return false;
-        };
-        let len = usize::from(u16::from_le_bytes([l0, l1]));
-        let Some(body) = b.get(i + 2..i + 6 + len) else {
-            return false;
-        };
-        let Some(&[ck_a, ck_b]) = b.get(i + 6 + len..i + 8 + len) else {
-            return false;
-        };
-        let (mut a, mut c) = (0u8, 0u8);
-        for &x in body {
-            a = a.wrapping_add(x);
-            c = c.wrapping_add(a);
+/// UBX frames with a valid checksum in `b`, as the u-blox driver's demux finds them.
+fn ubx_frames(b: &[u8]) -> usize {
+    let mut d = twinfuse_ubx::Demuxer::new();
+    d.push(b);
+    let mut n = 0;
+    while let Some(e) = d.next() {
+        if matches!(e, twinfuse_ubx::Event::Frame(twinfuse_ubx::Frame::Ubx(_))) {
+            n += 1;
         }
-        (a, c) == (ck_a, ck_b)
-    })
+    }
+    n
 }
