@@ -218,16 +218,16 @@ mod tests {
     #[test]
     fn releases_in_sample_time_order_after_the_window() {
         let mut o = NavOrder::new(100);
-        let mut got = Vec::new();
-        let mut out = |r: NavRecord| got.push(r.stamp.t.ns());
+        let got = std::cell::RefCell::new(Vec::new());
+        let mut out = |r: NavRecord| got.borrow_mut().push(r.stamp.t.ns());
         for (t, n) in [(10, 0), (20, 1), (5, 2), (20, 3), (130, 4), (300, 5)] {
             o.push(rec(t, n), &mut out);
         }
         // 300 - 100 = 200 released everything up to 130.
-        assert_eq!(got, [5, 10, 20, 20, 130]);
+        assert_eq!(*got.borrow(), [5, 10, 20, 20, 130]);
         o.push(rec(100, 6), &mut out);
         o.flush(&mut out);
-        assert_eq!(got, [5, 10, 20, 20, 130, 100, 300]);
+        assert_eq!(*got.borrow(), [5, 10, 20, 20, 130, 100, 300]);
         assert_eq!(o.stats().late, 1);
         assert_eq!(o.stats().released, 7);
     }
@@ -237,8 +237,11 @@ mod tests {
         let mut o = NavOrder::new(100);
         o.expect("gnss");
         o.expect("imu");
-        let mut got = Vec::new();
-        let mut out = |r: NavRecord| got.push((r.device.to_string(), r.stamp.t.ns()));
+        let got = std::cell::RefCell::new(Vec::new());
+        let mut out = |r: NavRecord| {
+            got.borrow_mut()
+                .push((r.device.to_string(), r.stamp.t.ns()))
+        };
         // The GNSS log is read first and runs far ahead: nothing leaves until the IMU has
         // spoken, then only what both have passed.
         for t in [1000, 2000, 3000] {
@@ -248,7 +251,7 @@ mod tests {
         o.push(rec_of("imu", 1500, 1), &mut out);
         o.source_done("imu", &mut out);
         o.source_done("gnss", &mut out);
-        let times: Vec<i64> = got.iter().map(|g| g.1).collect();
+        let times: Vec<i64> = got.borrow().iter().map(|g| g.1).collect();
         assert_eq!(times, [900, 1000, 1500, 2000, 3000]);
         assert_eq!(o.stats().late, 0);
     }
@@ -257,12 +260,12 @@ mod tests {
     fn live_bound_releases_behind_a_silent_device() {
         let mut o = NavOrder::new(100);
         o.expect("silent");
-        let mut got = Vec::new();
-        let mut out = |r: NavRecord| got.push(r.stamp.t.ns());
+        let got = std::cell::RefCell::new(Vec::new());
+        let mut out = |r: NavRecord| got.borrow_mut().push(r.stamp.t.ns());
         o.push(rec(10, 0), &mut out);
         o.push(rec(20, 1), &mut out);
-        assert!(got.is_empty());
+        assert!(got.borrow().is_empty());
         o.release_before(Timestamp::from_ns(15), &mut out);
-        assert_eq!(got, [10]);
+        assert_eq!(*got.borrow(), [10]);
     }
 }

@@ -97,14 +97,13 @@ impl UbloxNav {
                     fix.v_acc_m = f64::from(h.v_acc_e4m) * 1e-4;
                 }
             }
-            Message::NavEoe(e) => {
+            Message::NavEoe(e)
                 if self
                     .pending
                     .as_ref()
-                    .is_some_and(|(i, _, _)| *i == e.itow_ms)
-                {
-                    self.flush(out);
-                }
+                    .is_some_and(|(i, _, _)| *i == e.itow_ms) =>
+            {
+                self.flush(out);
             }
             _ => {}
         }

@@ -171,7 +171,6 @@ fn report(
         data: st.data_errors,
         message: st.message_errors,
         unknown_packets: inv.unknown_packets,
-        ..ErrorCounts::default()
     };
     let point = |fine: Option<u32>, utc: Option<UtcTime>, tai: Option<crate::time::Timestamp>| {
         (fine.is_some() || utc.is_some() || tai.is_some()).then(|| TimePoint {
