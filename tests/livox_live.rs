@@ -50,6 +50,7 @@ fn avia_and_horizon_live_with_a_device_that_stops_and_comes_back() {
             device("horizon", LivoxModel::Horizon, "1HDDH1200100801", 2.0),
         ],
         fusion: None,
+        serial: Vec::new(),
         sinks: Vec::new(),
         base_dir: PathBuf::new(),
     };

@@ -38,6 +38,7 @@ fn config(sensors: Vec<SensorConfig>) -> Config {
         daemon: DaemonConfig::default(),
         sensors,
         fusion: None,
+        serial: Vec::new(),
         sinks: Vec::new(),
         base_dir: PathBuf::new(),
     }

@@ -4,6 +4,7 @@
 
 mod extrinsic;
 mod livox;
+mod serial;
 mod validate;
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
@@ -13,6 +14,7 @@ use serde::Deserialize;
 
 pub use extrinsic::Extrinsic;
 pub use livox::{LivoxConfig, LivoxModel};
+pub use serial::{SerialConfigure, SerialDeviceConfig, SerialKind, UBLOX_MESSAGES};
 
 /// A config error that names the file and the key (or the TOML position).
 #[derive(Debug, thiserror::Error)]
@@ -43,6 +45,9 @@ pub struct Config {
     pub fusion: Option<FusionConfig>,
     #[serde(default, rename = "sink")]
     pub sinks: Vec<SinkConfig>,
+    /// Serial devices (u-blox GNSS, Xsens AHRS).
+    #[serde(default)]
+    pub serial: Vec<SerialDeviceConfig>,
     /// Where the file was read from; relative paths inside are taken from its folder.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -229,6 +234,8 @@ pub enum SinkInput {
     Scans,
     /// Livox unorganized frames (PCD only).
     Points,
+    /// GNSS fixes, attitudes and IMU samples from the serial devices.
+    Nav,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
@@ -237,6 +244,8 @@ pub enum SinkFormat {
     Pcd,
     Npy,
     Png,
+    /// JSON lines (the `nav` input).
+    Jsonl,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -292,6 +301,10 @@ impl Config {
         } else {
             self.base_dir.join(p)
         }
+    }
+
+    pub fn serial_index(&self, name: &str) -> Option<usize> {
+        self.serial.iter().position(|s| s.name == name)
     }
 
     pub fn sensor_index(&self, name: &str) -> Option<usize> {

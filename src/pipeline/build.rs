@@ -9,7 +9,7 @@ use twinfuse_ouster::{PacketFormat, SensorInfo};
 use crate::config::{Config, PtpTimescale, SensorConfig, SinkFormat, SinkInput};
 use crate::fuse::merge::{MergeSensor, destagger_azimuth_offset_deg};
 use crate::ingest::{OusterConfigRequest, OusterHttp};
-use crate::sink::{DirectorySink, DropPolicy, PngOptions, SinkFormats, SinkWorker};
+use crate::sink::{DirectorySink, DropPolicy, NavJsonlSink, PngOptions, SinkFormats, SinkWorker};
 use crate::time::HostClock;
 
 use super::fusion_stage::FusionStage;
@@ -38,6 +38,8 @@ pub enum BuildError {
     Source(#[from] super::ouster_source::SourceError),
     #[error(transparent)]
     Fusion(#[from] super::fusion_stage::FusionSetupError),
+    #[error(transparent)]
+    Serial(#[from] super::serial_source::SerialSetupError),
     #[error("fusion: sensors have different frame rates ({0} Hz and {1} Hz)")]
     MixedRates(u32, u32),
     #[error("sink[{index}] at {path}: {message}")]
@@ -187,7 +189,9 @@ fn build_ouster(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor, Build
             Some(FusionStage::new(f, inputs, sensors, period_ns)?)
         }
     };
-    Ok(Processor::new(Router::new(routes), sources, fusion))
+    let mut processor = Processor::new(Router::new(routes), sources, fusion);
+    processor.set_serial(super::serial_source::SerialInput::from_config(cfg)?);
+    Ok(processor)
 }
 
 fn merge_sensor(i: usize, info: &SensorInfo, cfg: &Config) -> MergeSensor {
@@ -217,6 +221,18 @@ pub fn add_sinks(cfg: &Config, p: &mut Processor) -> Result<(), BuildError> {
             path: path.display().to_string(),
             message,
         };
+        if s.input == SinkInput::Nav {
+            let sink = NavJsonlSink::new(&path).map_err(|e| err(e.to_string()))?;
+            let worker = SinkWorker::spawn(
+                &format!("sink[{index}]"),
+                sink,
+                s.queue,
+                DropPolicy::DropNewest,
+            )
+            .map_err(|e| err(e.to_string()))?;
+            p.add_sink(s.input, worker);
+            continue;
+        }
         let formats = SinkFormats {
             pcd: s.formats.contains(&SinkFormat::Pcd),
             npy: s.formats.contains(&SinkFormat::Npy),
@@ -230,6 +246,7 @@ pub fn add_sinks(cfg: &Config, p: &mut Processor) -> Result<(), BuildError> {
             SinkInput::Fused => "fused_",
             SinkInput::Scans => "scan_",
             SinkInput::Points => "points_",
+            SinkInput::Nav => "nav_",
         };
         let sink =
             DirectorySink::new(&path, prefix, formats, png).map_err(|e| err(e.to_string()))?;

@@ -26,6 +26,7 @@ type HostSlot = Arc<Mutex<Option<HostClock>>>;
 
 use super::build::{BuildError, SensorSetup, add_sinks, build_processor};
 use super::processor::{Processor, ProcessorSummary};
+use super::serial_live::{SerialPortHandle, SerialPorts};
 
 #[derive(Debug, thiserror::Error)]
 pub enum LiveError {
@@ -39,6 +40,8 @@ pub enum LiveError {
     Thread(std::io::Error),
     #[error(transparent)]
     Livox(#[from] super::livox_live::LivoxLiveError),
+    #[error("cannot start a serial reader thread: {0}")]
+    Serial(std::io::Error),
 }
 
 struct Wanted {
@@ -67,6 +70,7 @@ pub struct LiveHandle {
     pub sensor_addrs: Vec<(SocketAddr, SocketAddr)>,
     /// Per Livox sensor: its ports as bound and its session counters.
     pub livox_links: super::livox_live::LinkHandles,
+    serial: Vec<SerialPortHandle>,
 }
 
 /// What a live run did: the processor's summary plus socket and queue counters.
@@ -74,6 +78,8 @@ pub struct LiveHandle {
 pub struct LiveSummary {
     pub processor: ProcessorSummary,
     pub sockets: Vec<(SocketAddr, UdpCounters, u64)>,
+    /// Serial ports, in config order.
+    pub serial: Vec<SerialPortHandle>,
 }
 
 fn now_tai() -> Timestamp {
@@ -195,6 +201,8 @@ pub fn start_live_with(
     super::livox_build::add_livox_sources_bound(full_cfg, &livox_ports, &mut processor);
     add_sinks(cfg, &mut processor)?;
     hook(&mut processor);
+    let serial = SerialPorts::open(cfg, now_tai).map_err(LiveError::Serial)?;
+    let serial_handles = serial.handles(cfg);
     for (rx, sink) in receivers {
         let local = rx.local_addr();
         runtime.spawn(async move {
@@ -220,7 +228,9 @@ pub fn start_live_with(
     let thread_stop = stop.clone();
     let thread = std::thread::Builder::new()
         .name("twinfuse-loop".into())
-        .spawn(move || processing_loop(processor, &queues, &host_slot, period, &thread_stop))
+        .spawn(move || {
+            processing_loop(processor, &queues, &host_slot, serial, period, &thread_stop)
+        })
         .map_err(LiveError::Thread)?;
     Ok(LiveHandle {
         stop,
@@ -229,6 +239,7 @@ pub fn start_live_with(
         runtime: Some(runtime),
         sensor_addrs: setups.iter().map(|s| (s.lidar_bind, s.imu_bind)).collect(),
         livox_links,
+        serial: serial_handles,
         streams: streams
             .into_iter()
             .map(|s| (s.local, s.sink, s.stats))
@@ -263,6 +274,7 @@ fn processing_loop(
     mut p: Processor,
     queues: &[(SocketAddr, Arc<ArrayQueue<Datagram>>)],
     host: &Mutex<Option<HostClock>>,
+    serial: SerialPorts,
     period: Duration,
     stop: &AtomicBool,
 ) -> ProcessorSummary {
@@ -271,6 +283,7 @@ fn processing_loop(
         .map(|(local, _)| DatagramOrigin::Live { local: *local })
         .collect();
     let mut next = Instant::now() + period;
+    serial.start(&mut p);
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
         if next > now {
@@ -288,8 +301,11 @@ fn processing_loop(
                 p.handle(&d, origin);
             }
         }
+        serial.pump(&mut p);
         p.tick(now_tai());
     }
+    serial.pump(&mut p);
+    serial.stop();
     for ((_, q), origin) in queues.iter().zip(&origins) {
         while let Some(d) = q.pop() {
             p.handle(&d, origin);
@@ -320,6 +336,7 @@ impl LiveHandle {
                 .iter()
                 .map(|(a, sink, stats)| (*a, stats.snapshot(), sink.dropped()))
                 .collect(),
+            serial: std::mem::take(&mut self.serial),
         }
     }
 }

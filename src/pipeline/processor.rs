@@ -17,6 +17,9 @@ use super::fusion_stage::{FusionStage, FusionStats, StageTimes};
 use super::livox_source::{LivoxReport, LivoxSource};
 use super::ouster_source::{OusterSource, SourceStats};
 use super::route::{Channel, Router};
+use super::serial_source::{SerialDeviceReport, SerialInput};
+use crate::ingest::SerialChunk;
+use crate::nav::{NavRecord, OrderStats};
 
 /// At most this many decode errors are logged per sensor; the rest are only counted.
 const LOGGED_ERRORS_PER_SENSOR: u64 = 20;
@@ -80,6 +83,9 @@ pub struct ProcessorSummary {
     pub stage_times: Option<StageTimes>,
     pub decode_time: Duration,
     pub sinks: Vec<SinkStats>,
+    /// Serial devices (u-blox, Xsens) and the nav stream's ordering.
+    pub serial: Vec<SerialDeviceReport>,
+    pub nav_order: OrderStats,
     pub livox: Vec<LivoxReport>,
     /// One entry per Livox frame, when a frame log was asked for.
     pub livox_frames: Vec<BatchSummary>,
@@ -114,6 +120,8 @@ pub struct Processor {
     on_fused: Option<Hook<FusedFrame>>,
     on_datagram: Option<Hook<Datagram>>,
     on_scan: Option<Hook<Scan>>,
+    serial: SerialInput,
+    on_nav: Option<Hook<NavRecord>>,
 }
 
 impl Processor {
@@ -134,6 +142,8 @@ impl Processor {
             on_fused: None,
             on_datagram: None,
             on_scan: None,
+            serial: SerialInput::default(),
+            on_nav: None,
         }
     }
 
@@ -179,6 +189,64 @@ impl Processor {
     pub fn set_host_clock(&mut self, host: &crate::time::HostClock) {
         for s in &mut self.sources {
             s.set_host_clock(host.clone());
+        }
+    }
+
+    /// The serial devices (see `serial_source`); empty unless set.
+    pub fn set_serial(&mut self, serial: SerialInput) {
+        self.serial = serial;
+    }
+
+    pub fn serial(&self) -> &SerialInput {
+        &self.serial
+    }
+
+    pub fn serial_mut(&mut self) -> &mut SerialInput {
+        &mut self.serial
+    }
+
+    /// Called with every nav record as it goes to the sinks, in sample-time order.
+    pub fn on_nav(&mut self, f: impl FnMut(&NavRecord) + Send + 'static) {
+        self.on_nav = Some(Box::new(f));
+    }
+
+    /// One chunk from serial device `device`; `now` is the loop's monotonic time (device
+    /// configuration deadlines).
+    pub fn handle_serial(&mut self, device: usize, chunk: &SerialChunk, now: Duration) {
+        let t0 = Instant::now();
+        self.serial.handle(device, chunk, now);
+        self.decode_time += t0.elapsed();
+        self.send_nav();
+    }
+
+    /// Replay: the raw log of serial device `device` ended (it holds the others back no
+    /// longer).
+    pub fn serial_log_done(&mut self, device: usize) {
+        self.serial.log_done(device);
+        self.send_nav();
+    }
+
+    /// Live: nav records older than `t` go out even if a silent device would hold them.
+    pub fn serial_release_before(&mut self, t: Timestamp) {
+        self.serial.release_before(t);
+        self.send_nav();
+    }
+
+    fn send_nav(&mut self) {
+        let Self {
+            serial,
+            sinks,
+            on_nav,
+            ..
+        } = self;
+        for r in serial.take_released() {
+            if let Some(cb) = on_nav {
+                cb(&r);
+            }
+            let item = SinkItem::Nav(Arc::new(r));
+            for s in sinks.iter().filter(|s| s.input == SinkInput::Nav) {
+                s.worker.try_send(item.clone());
+            }
         }
     }
 
@@ -304,6 +372,8 @@ impl Processor {
         }
         let far = now.saturating_add_ns(3_600_000_000_000);
         self.run_fusion(far);
+        let serial = self.serial.finish();
+        self.send_nav();
         let sinks = self.sinks.drain(..).map(|s| s.worker.close()).collect();
         ProcessorSummary {
             datagrams: self.datagrams,
@@ -335,6 +405,8 @@ impl Processor {
             sinks,
             livox: self.livox.iter().map(LivoxSource::report).collect(),
             livox_frames: std::mem::take(&mut self.batch_log),
+            serial,
+            nav_order: self.serial.order_stats(),
         }
     }
 

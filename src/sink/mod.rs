@@ -4,6 +4,7 @@
 
 pub mod batch_pcd;
 pub mod directory;
+pub mod jsonl;
 pub mod npy;
 pub mod pcd;
 pub mod png;
@@ -23,6 +24,7 @@ use crate::fuse::frame::FusedFrame;
 use crate::scan::Scan;
 
 pub use directory::{DirectorySink, SinkFormats};
+pub use jsonl::NavJsonlSink;
 pub use npy::{NpyChannel, NpyWriter};
 pub use pcd::PcdWriter;
 pub use png::{IntensityChannel, PngOptions, PngRenderer, RangeStyle};
@@ -35,6 +37,7 @@ pub enum SinkItem {
     Scan(Arc<Scan>),
     /// An unorganized Livox frame.
     Points(Arc<PointBatch>),
+    Nav(Arc<crate::nav::NavRecord>),
 }
 
 /// A destination for frames. Runs on a [`SinkWorker`] thread, never on the loop.
@@ -46,11 +49,18 @@ pub trait FrameSink {
         Ok(())
     }
 
+    /// Nav records go only to sinks of the `nav` input (the builder routes by input), so a
+    /// frame sink never sees one.
+    fn write_nav(&mut self, _record: &crate::nav::NavRecord) -> Result<(), SinkError> {
+        Ok(())
+    }
+
     fn write_item(&mut self, item: &SinkItem) -> Result<(), SinkError> {
         match item {
             SinkItem::Fused(frame) => self.write_fused(frame),
             SinkItem::Scan(scan) => self.write_scan(scan),
             SinkItem::Points(batch) => self.write_points(batch),
+            SinkItem::Nav(record) => self.write_nav(record),
         }
     }
 }
