@@ -3,9 +3,8 @@
 //! fill, beside a memcpy of all the fused frame's channels; in wall time and thread CPU time.
 
 use std::hint::black_box;
-use std::time::Duration;
 
-use criterion::measurement::{Measurement, ValueFormatter, WallTime};
+use criterion::measurement::Measurement;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use twinfuse::fuse::fill::{EdgeAwareFill, PaperFill};
 use twinfuse::fuse::frame::{FusedFrame, mask};
@@ -62,46 +61,9 @@ fn copy_frame(src: &FusedFrame, dst: &mut FusedFrame) {
     dst.mask.copy_from_slice(&src.mask);
 }
 
-/// Thread CPU time. On a shared machine wall time also counts the time other processes hold
-/// the core; this counts only the benchmark thread's own execution (cache interference from
-/// the others remains).
-struct ThreadCpuTime;
-
-fn thread_cpu_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec through a valid, exclusive pointer.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    assert_eq!(rc, 0, "CLOCK_THREAD_CPUTIME_ID unavailable");
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
-
-impl Measurement for ThreadCpuTime {
-    type Intermediate = u64;
-    type Value = Duration;
-    fn start(&self) -> u64 {
-        thread_cpu_ns()
-    }
-    fn end(&self, start: u64) -> Duration {
-        Duration::from_nanos(thread_cpu_ns().saturating_sub(start))
-    }
-    fn add(&self, a: &Duration, b: &Duration) -> Duration {
-        *a + *b
-    }
-    fn zero(&self) -> Duration {
-        Duration::ZERO
-    }
-    fn to_f64(&self, value: &Duration) -> f64 {
-        value.as_nanos() as f64
-    }
-    fn formatter(&self) -> &dyn ValueFormatter {
-        // Same unit (ns) as wall time, so its formatter applies.
-        static WALL: WallTime = WallTime;
-        WALL.formatter()
-    }
-}
+#[path = "support/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::ThreadCpuTime;
 
 fn wall(c: &mut Criterion) {
     bench_fusion(c, "fusion_64x1024");
