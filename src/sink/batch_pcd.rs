@@ -8,7 +8,6 @@ use std::path::Path;
 
 use super::{EncodeError, SinkError, check_len, write_atomic};
 use crate::batch::PointBatch;
-use crate::time::ClockSource;
 
 /// Bytes per point: x y z (4 each) + reflectivity tag echo line (1 each) + t (4).
 pub const BATCH_POINT_SIZE: usize = 3 * 4 + 4 + 4;
@@ -57,7 +56,7 @@ impl BatchPcdWriter {
             b.period_ns,
             b.stamp.t.ns(),
             b.stamp.sigma_ns,
-            clock_name(b.stamp.source),
+            b.stamp.source.as_str(),
         );
         self.buf.reserve(n * BATCH_POINT_SIZE);
         for i in 0..n {
@@ -78,20 +77,10 @@ impl BatchPcdWriter {
     }
 }
 
-fn clock_name(source: ClockSource) -> &'static str {
-    match source {
-        ClockSource::Ptp => "ptp",
-        ClockSource::Gnss => "gnss",
-        ClockSource::Pps => "pps",
-        ClockSource::Host => "host",
-        ClockSource::FreeRunning => "free_running",
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::time::{Stamp, Timestamp};
+    use crate::time::{ClockSource, Stamp, Timestamp};
 
     #[test]
     fn header_and_body_size() {

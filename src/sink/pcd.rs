@@ -19,7 +19,7 @@ use std::path::Path;
 use super::{EncodeError, SinkError, StreamError, check_len, pixel_count, write_atomic};
 use crate::fuse::frame::FusedFrame;
 use crate::scan::Scan;
-use crate::time::{ClockSource, Stamp};
+use crate::time::Stamp;
 
 /// Bytes per point of a scan file: x y z range(4 each) + signal reflectivity near_ir (2) + t (4).
 pub const SCAN_POINT_SIZE: usize = 4 * 4 + 3 * 2 + 4;
@@ -190,7 +190,7 @@ impl PcdWriter {
              DATA binary\n",
             stamp.t.ns(),
             stamp.sigma_ns,
-            clock_name(stamp.source),
+            stamp.source.as_str(),
             width * height,
         );
     }
@@ -200,16 +200,6 @@ impl PcdWriter {
         let start = self.buf.len();
         self.buf.resize(start + n * point_size, 0);
         &mut self.buf[start..]
-    }
-}
-
-fn clock_name(source: ClockSource) -> &'static str {
-    match source {
-        ClockSource::Ptp => "ptp",
-        ClockSource::Gnss => "gnss",
-        ClockSource::Pps => "pps",
-        ClockSource::Host => "host",
-        ClockSource::FreeRunning => "free_running",
     }
 }
 

@@ -64,6 +64,19 @@ pub enum ClockSource {
     FreeRunning,
 }
 
+impl ClockSource {
+    /// The name used in file headers and JSON (the serde name).
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::Ptp => "ptp",
+            Self::Gnss => "gnss",
+            Self::Pps => "pps",
+            Self::Host => "host",
+            Self::FreeRunning => "free_running",
+        }
+    }
+}
+
 /// A time with its one-sigma uncertainty, its source and the clock faults that touched it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Stamp {
