@@ -9,7 +9,7 @@ pub mod batch;
 pub mod config;
 pub mod demo;
 pub mod fuse;
-pub mod geo;
+pub use twinfuse_geo as geo;
 pub mod ingest;
 pub mod map4d;
 pub mod nav;

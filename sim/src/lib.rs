@@ -15,6 +15,7 @@ pub mod http_sensor;
 pub mod livox;
 pub mod ouster;
 pub mod output;
+pub mod roadside;
 pub mod scene;
 pub mod sensor;
 pub mod simulation;
