@@ -240,6 +240,7 @@ const LIVOX: &[(&str, Ty)] = &[
     ("control", Ty::Obj(LIVOX_CONTROL)),
     ("errors", Ty::Arr(&Ty::Obj(LIVOX_ERROR))),
     ("clock", Ty::Str),
+    ("clock_model", Ty::Obj(CLOCK)),
 ];
 
 const LIVOX_FRAME: &[(&str, Ty)] = &[

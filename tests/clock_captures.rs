@@ -55,3 +55,58 @@ fn xsens_sample_time_fine_maps_to_utc_by_a_constant_offset() {
         );
     }
 }
+
+/// The real Tele-15 capture: every packet's PTP stamp (the site grandmaster distributes UTC)
+/// against the capture host's receive time. The shared README measures the LiDAR stamp
+/// 0.59-1.31 ms before the capture time; the daemon's clock model must see the same: PTP
+/// mapped directly, each stamp that much before its receive time, and the receive-time
+/// monitor's lower envelope at the smallest delay, with no step or suspect episode.
+#[test]
+fn livox_ptp_stamps_sit_just_before_the_capture_times() {
+    use twinfuse::config::LivoxModel;
+    use twinfuse::ingest::capture::CaptureReader;
+    use twinfuse::pipeline::livox_clock::LivoxClock;
+    use twinfuse::time::{ClockFlags, ClockSource};
+    use twinfuse_livox::{ClockKind, Decoded, IntervalSource, PointBuffer, PointDecoder};
+
+    let Some(pcap) = shared_data("livox/tele15_ptp_type2_imu_first600.pcap") else {
+        return;
+    };
+    let mut reader = CaptureReader::open(&pcap).unwrap();
+    let mut decoder = PointDecoder::new(LivoxModel::Tele15.device_type(), IntervalSource::Nominal);
+    let mut points = PointBuffer::with_capacity(128);
+    let mut clock = LivoxClock::new(true, 100_000_000);
+    let mut lags_ns = Vec::new();
+    while let Some(d) = reader.next_datagram() {
+        let d = d.unwrap();
+        points.clear();
+        let Decoded::Points(p) = decoder.decode(&d.payload, &mut points).unwrap() else {
+            continue;
+        };
+        assert_eq!(p.time.clock, ClockKind::Ptp);
+        clock.observe(p.time.clock, p.time.ns, d.host_rx);
+        let stamp = clock.map(p.time, d.host_rx).unwrap();
+        assert_eq!(stamp.source, ClockSource::Ptp);
+        assert_eq!(stamp.flags, ClockFlags::empty(), "packet {}", lags_ns.len());
+        lags_ns.push(d.host_rx.diff_ns(stamp.t));
+    }
+    assert_eq!(lags_ns.len(), 556);
+    let (min, max) = (
+        *lags_ns.iter().min().unwrap(),
+        *lags_ns.iter().max().unwrap(),
+    );
+    eprintln!("Tele-15: receive - PTP stamp {min}..{max} ns over 556 packets");
+    assert!((585_000..600_000).contains(&min), "{min}");
+    assert!((1_300_000..1_320_000).contains(&max), "{max}");
+    let m = clock.section();
+    assert_eq!(m.source, "PTP (grandmaster on UTC)");
+    assert!(m.offset_ns.is_none(), "PTP maps directly");
+    assert_eq!((m.steps, m.suspects, m.sync_losses), (0, 0, 0));
+    // The monitor pairs raw UTC-based stamps with TAI receive times: 37 s + the floor delay.
+    let floor = m.host_offset_ns.unwrap() - 37e9;
+    assert!(
+        (500_000.0..=min as f64 + 1_000.0).contains(&floor),
+        "{floor}"
+    );
+    assert!(m.host_skew_ppm.unwrap().abs() < 200.0, "{m:?}");
+}

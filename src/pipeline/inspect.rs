@@ -100,7 +100,7 @@ pub struct SensorSection {
     pub clock: ClockSection,
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct ClockSection {
     pub source: String,
     /// Host time minus sensor time at the newest pair, ns (free-running clocks only).
@@ -118,6 +118,33 @@ pub struct ClockSection {
     pub steps: u64,
     pub suspects: u64,
     pub sync_losses: u64,
+}
+
+impl ClockSection {
+    /// One stream's clock model in report form: `mapping` is the fit the stamps are mapped
+    /// with (`None` while PTP maps directly), `host` the receive-vs-sensor monitor.
+    pub fn new(
+        source: String,
+        mapping: Option<crate::time::ClockFit>,
+        host: Option<crate::time::ClockFit>,
+        host_clock: &crate::time::HostClock,
+        faults: crate::time::ClockFaultCounts,
+    ) -> Self {
+        Self {
+            source,
+            offset_ns: mapping.map(|f| f.offset_ns()),
+            skew_ppm: mapping.map(|f| f.skew * 1e6),
+            sigma_ns: mapping.map(|f| f.sigma_at(f.anchor_sensor_ns)),
+            host_offset_ns: host.map(|f| f.offset_ns()),
+            host_skew_ppm: host.map(|f| f.skew * 1e6),
+            host_fit_sigma_ns: host.map(|f| f.sigma_at(f.anchor_sensor_ns)),
+            host_sync: host_clock.sync.as_str().to_owned(),
+            host_sigma_ns: host_clock.sigma_ns,
+            steps: faults.steps,
+            suspects: faults.suspects,
+            sync_losses: faults.sync_losses,
+        }
+    }
 }
 
 /// Builds a config for `inspect`: one Ouster sensor per metadata file.
@@ -288,20 +315,13 @@ pub fn inspect(
                     .filter(|s| s.sensor == r.name)
                     .cloned()
                     .collect(),
-                clock: ClockSection {
-                    source: r.clock_source,
-                    offset_ns: r.clock_fit.map(|f| f.offset_ns()),
-                    skew_ppm: r.clock_fit.map(|f| f.skew * 1e6),
-                    sigma_ns: r.clock_fit.map(|f| f.sigma_at(f.anchor_sensor_ns)),
-                    host_offset_ns: r.host_fit.map(|f| f.offset_ns()),
-                    host_skew_ppm: r.host_fit.map(|f| f.skew * 1e6),
-                    host_fit_sigma_ns: r.host_fit.map(|f| f.sigma_at(f.anchor_sensor_ns)),
-                    host_sync: r.host_clock.sync.as_str().to_owned(),
-                    host_sigma_ns: r.host_clock.sigma_ns,
-                    steps: r.clock_faults.steps,
-                    suspects: r.clock_faults.suspects,
-                    sync_losses: r.clock_faults.sync_losses,
-                },
+                clock: ClockSection::new(
+                    r.clock_source,
+                    r.clock_fit,
+                    r.host_fit,
+                    &r.host_clock,
+                    r.clock_faults,
+                ),
             }
         })
         .collect();

@@ -96,6 +96,29 @@ impl LivoxClock {
         }
     }
 
+    /// The model behind the newest stamps (offset, skew, sigma, faults), for reports; the
+    /// PTP clock's fit is its receive-time monitor.
+    pub fn section(&self) -> super::inspect::ClockSection {
+        let c = match self.last_kind {
+            Some(ClockKind::FreeRunning) => &self.free,
+            _ => &self.ptp,
+        };
+        let (a, b) = (self.ptp.faults(), self.free.faults());
+        let faults = crate::time::ClockFaultCounts {
+            steps: a.steps + b.steps,
+            suspects: a.suspects + b.suspects,
+            sync_losses: a.sync_losses + b.sync_losses,
+            invalid: a.invalid + b.invalid,
+        };
+        super::inspect::ClockSection::new(
+            self.describe().to_owned(),
+            c.mapping_fit(),
+            c.host_fit(),
+            c.host(),
+            faults,
+        )
+    }
+
     pub fn free_running_fit(&self) -> Option<crate::time::ClockFit> {
         self.free.estimator().fit()
     }

@@ -98,6 +98,8 @@ pub struct LivoxReport {
     pub control: ControlTally,
     pub errors: Vec<LivoxErrorEntry>,
     pub clock: String,
+    /// The clock model in the same form as an Ouster sensor's `clock` section.
+    pub clock_model: super::inspect::ClockSection,
 }
 
 fn ser_decode_stats<S: serde::Serializer>(d: &DecodeStats, s: S) -> Result<S::Ok, S::Error> {
@@ -346,6 +348,7 @@ impl LivoxSource {
             control: self.control.clone(),
             errors: self.errors.clone(),
             clock: self.clock.describe().to_owned(),
+            clock_model: self.clock.section(),
         }
     }
 }
