@@ -148,12 +148,14 @@ fn tele15_inspect_json_matches_the_reference_decode() {
     let got: std::collections::BTreeMap<String, u64> =
         serde_json::from_value(l["sums"]["tags"].clone()).unwrap();
     assert_eq!(got, tags);
-    // The clock model: PTP direct; receive times 37 s (TAI - UTC) + ~0.59 ms after stamps.
+    // The clock model: PTP direct; the monitor pairs each packet's LAST sample (96 x 4.16 us
+    // after the packet stamp, which is 0.59 ms or more before capture) with TAI receive
+    // times: 37 s (TAI - UTC) + about 0.19 ms.
     let c = &l["clock_model"];
     assert!(c["offset_ns"].is_null());
     assert_eq!(c["steps"], 0);
     let floor = c["host_offset_ns"].as_f64().unwrap() - 37e9;
-    assert!((500_000.0..600_000.0).contains(&floor), "{floor}");
+    assert!((150_000.0..250_000.0).contains(&floor), "{floor}");
     // The real step (~4160 ns), not the nominal 4167.
     let interval = l["interval_estimate_ps"].as_u64().unwrap();
     assert!((4_150_000..4_165_000).contains(&interval), "{interval}");
