@@ -197,6 +197,74 @@ fn replayed_fixes_equal_the_expected_hpposllh_rows() {
             .all(|w| (w[1].1 - w[0].1 - 1_000_000_000).abs() < 10_000)
     );
     assert_eq!(summary.serial[0].stats.nav.high_precision, 29);
+    // 29 NAV-TIMELS, each saying GPS - UTC = 18 s as the table does: nothing to change.
+    let nav = summary.serial[0].stats.nav;
+    assert_eq!(
+        (nav.leap_reports, nav.leap_updates, nav.leap_refused),
+        (29, 0, 0)
+    );
+}
+
+/// A receiver announcing a leap second the built-in table cannot know (one at the end of
+/// 2030, a day ahead) extends the daemon's table: every later UTC conversion in the process
+/// (capture times, device UTC) takes TAI - UTC = 38 s from 2031-01-01 on. A report that
+/// contradicts the history (GPS - UTC = 17 s in 2030) is refused and counted.
+#[test]
+fn an_announced_leap_second_reaches_the_daemons_table() {
+    use twinfuse::time::Timestamp;
+    use twinfuse_ubx::msg::LeapSecondSource;
+    use twinfuse_ubx::{NavTimeLs, NavTimeUtc, UtcFields, write_ubx_frame};
+
+    let (utc_s, new_year_s) = (1_924_905_600i64, 1_924_992_000i64); // 2030-12-31, 2031-01-01
+    let gps_s = utc_s - 315_964_800 + 18;
+    let itow_ms = u32::try_from(gps_s.rem_euclid(604_800) * 1000).unwrap();
+    let mut log = Vec::new();
+    let epoch = NavTimeUtc {
+        itow_ms,
+        t_acc_ns: 20,
+        utc: UtcFields {
+            year: 2030,
+            month: 12,
+            day: 31,
+            hour: 0,
+            min: 0,
+            sec: 0,
+            nano: 0,
+        },
+        valid: 0x37,
+    };
+    let report = |curr_ls: i8, itow_ms: u32| NavTimeLs {
+        itow_ms,
+        version: 0,
+        reserved0: [0; 3],
+        src_of_curr_ls: LeapSecondSource::Gps,
+        curr_ls,
+        src_of_ls_change: LeapSecondSource::Gps,
+        ls_change: 1,
+        time_to_ls_event_s: 86_400,
+        date_of_ls_gps_wn: 0,
+        date_of_ls_gps_dn: 0,
+        reserved1: [0; 3],
+        valid: 0x03,
+    };
+    write_ubx_frame(0x01, 0x21, &epoch.emit(), &mut log).unwrap();
+    write_ubx_frame(0x01, 0x26, &report(18, itow_ms).emit(), &mut log).unwrap();
+    write_ubx_frame(0x01, 0x26, &report(17, itow_ms).emit(), &mut log).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("leap.ubx");
+    std::fs::write(&path, &log).unwrap();
+
+    let before = |s: i64| Timestamp::from_unix_utc_ns(s * 1_000_000_000).ns() / 1_000_000_000 - s;
+    assert_eq!(before(new_year_s + 10), 37);
+    let cfg = config(TWO_DEVICES);
+    let (_, summary) = replay(&cfg, &[(0, &path)], 7);
+    let nav = summary.serial[0].stats.nav;
+    assert_eq!(
+        (nav.leap_reports, nav.leap_updates, nav.leap_refused),
+        (2, 1, 1)
+    );
+    assert_eq!(before(new_year_s - 10), 37);
+    assert_eq!(before(new_year_s + 10), 38);
 }
 
 #[test]

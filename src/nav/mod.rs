@@ -36,6 +36,11 @@ pub struct NavStats {
     pub attitudes: u64,
     pub imu_samples: u64,
     pub fixes: u64,
+    /// u-blox NAV-TIMELS reports seen, those that changed the daemon's leap-second table
+    /// (an announced or missing step), and those refused as contradicting its history.
+    pub leap_reports: u64,
+    pub leap_updates: u64,
+    pub leap_refused: u64,
 }
 
 /// RTK state of a fix (u-blox carrSoln).

@@ -5,9 +5,11 @@
 
 use std::sync::Arc;
 
-use twinfuse_ubx::{CarrierSolution, GpsTime, Message, NavPvt};
+use twinfuse_ubx::{CarrierSolution, GpsTime, Message, NavPvt, NavTimeLs};
 
-use crate::time::{ClockSource, Stamp, Timestamp};
+use crate::time::{
+    ClockSource, LeapUpdate, ReceiverLeapInfo, Stamp, Timestamp, apply_receiver_active,
+};
 
 use super::{GnssFix, LeverArmStatus, NavData, NavRecord, NavStats, RtkSolution};
 
@@ -105,7 +107,38 @@ impl UbloxNav {
             {
                 self.flush(out);
             }
+            Message::NavTimeLs(l) => self.leap_report(l, epoch),
             _ => {}
+        }
+    }
+
+    /// NAV-TIMELS into the daemon's leap-second table: a step the receiver announces is in
+    /// force for every stream's UTC conversions from its midnight on.
+    fn leap_report(&mut self, l: &NavTimeLs, epoch: Option<GpsTime>) {
+        let (Some(t), true) = (epoch, l.valid_curr_ls()) else {
+            return;
+        };
+        self.stats.leap_reports += 1;
+        let info = ReceiverLeapInfo {
+            current_gps_minus_utc_s: i32::from(l.curr_ls),
+            change_s: i32::from(l.ls_change),
+            time_to_event_s: l
+                .valid_time_to_ls_event()
+                .then_some(i64::from(l.time_to_ls_event_s)),
+        };
+        match apply_receiver_active(tai_of_gps(t), info) {
+            Ok(LeapUpdate::Unchanged) => {}
+            Ok(LeapUpdate::Added {
+                utc,
+                tai_minus_utc_s,
+            }) => {
+                self.stats.leap_updates += 1;
+                tracing::warn!(device = %self.device, %utc, tai_minus_utc_s, "leap-second table updated from NAV-TIMELS");
+            }
+            Err(e) => {
+                self.stats.leap_refused += 1;
+                tracing::warn!(device = %self.device, "NAV-TIMELS refused: {e}");
+            }
         }
     }
 

@@ -3,6 +3,8 @@
 //! from a GNSS receiver's leap-second report (u-blox NAV-TIMELS, given as plain numbers).
 
 use std::borrow::Cow;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{PoisonError, RwLock};
 
 use super::Timestamp;
 use super::civil::{NS_PER_S, S_PER_DAY, UtcDateTime, days_from_civil};
@@ -65,6 +67,39 @@ const BUILTIN: [LeapEntry; 28] = [
 static BUILTIN_TABLE: LeapTable = LeapTable {
     entries: Cow::Borrowed(&BUILTIN),
 };
+
+/// The table the daemon converts with: the built-in history, extended at run time from the
+/// receivers' reports. It is process-wide, like the kernel's own TAI offset: a leap second
+/// is one fact for every stream, and the conversion sites (capture times, receive times,
+/// device UTC) read it without a table handed to each. `EXTENDED` keeps the common case (no
+/// report ever changed anything) free of the lock.
+static ACTIVE: RwLock<Option<LeapTable>> = RwLock::new(None);
+static EXTENDED: AtomicBool = AtomicBool::new(false);
+
+/// Runs `f` with the daemon's current table.
+pub fn with_active<R>(f: impl FnOnce(&LeapTable) -> R) -> R {
+    if !EXTENDED.load(Ordering::Acquire) {
+        return f(&BUILTIN_TABLE);
+    }
+    let guard = ACTIVE.read().unwrap_or_else(PoisonError::into_inner);
+    f(guard.as_ref().unwrap_or(&BUILTIN_TABLE))
+}
+
+/// A receiver's report (NAV-TIMELS) applied to the daemon's current table; see
+/// [`LeapTable::apply_receiver`].
+pub fn apply_receiver_active(
+    at: Timestamp,
+    info: ReceiverLeapInfo,
+) -> Result<LeapUpdate, LeapError> {
+    let mut guard = ACTIVE.write().unwrap_or_else(PoisonError::into_inner);
+    let mut table = guard.clone().unwrap_or_else(|| BUILTIN_TABLE.clone());
+    let update = table.apply_receiver(at, info)?;
+    if update != LeapUpdate::Unchanged {
+        *guard = Some(table);
+        EXTENDED.store(true, Ordering::Release);
+    }
+    Ok(update)
+}
 
 /// What a receiver says about leap seconds, as plain numbers (u-blox NAV-TIMELS
 /// `currLs`, `lsChange`, `timeToLsEvent`, or NAV-TIMEGPS `leapS` with no event).

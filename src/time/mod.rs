@@ -22,14 +22,15 @@ impl Timestamp {
     pub const fn ns(self) -> i64 {
         self.0
     }
-    /// A host `CLOCK_REALTIME` reading (POSIX UTC nanoseconds) on TAI, through the built-in
-    /// leap-second table, so a capture from before 2017 lands on the right second.
+    /// A host `CLOCK_REALTIME` reading (POSIX UTC nanoseconds) on TAI, through the daemon's
+    /// leap-second table (history since 1972 plus what a receiver announced), so a capture
+    /// from before 2017 lands on the right second.
     pub fn from_unix_utc_ns(ns: i64) -> Self {
-        leap::LeapTable::builtin().tai_from_unix_ns(ns)
+        leap::with_active(|t| t.tai_from_unix_ns(ns))
     }
     /// POSIX UTC nanoseconds (23:59:60 reads as a repeated 23:59:59, as the kernel does).
     pub fn to_unix_utc_ns(self) -> i64 {
-        leap::LeapTable::builtin().unix_ns_from_tai(self)
+        leap::with_active(|t| t.unix_ns_from_tai(self))
     }
     pub const fn saturating_add_ns(self, d: i64) -> Self {
         Self(self.0.saturating_add(d))
@@ -119,7 +120,9 @@ pub use envelope::{ClockFit, EnvelopeEstimator};
 pub use faults::{FaultEvent, StepDetector};
 pub use flags::ClockFlags;
 pub use host::{HostClock, HostSync};
-pub use leap::{LeapError, LeapTable, LeapUpdate, ReceiverLeapInfo};
+pub use leap::{
+    LeapError, LeapTable, LeapUpdate, ReceiverLeapInfo, apply_receiver_active, with_active,
+};
 pub use pairs::{PairCheck, check_pairs};
 pub use pps::{PpsClock, PpsError};
 pub use sensor_clock::{ClockFaultCounts, SensorClock, SensorTimebase};
