@@ -1,11 +1,15 @@
 //! Puts a Livox packet's stamp on the common timebase by its clock kind: PTP through the
 //! shared [`SensorClock`] (grandmaster timescale from config), GPS/UTC directly from UTC,
-//! PPS by taking the whole second from the receive time, no-sync through the envelope
-//! estimator against kernel receive times. Unknown kinds are not placed.
+//! PPS by the GNSS label of its edge (u-blox TIM-TP) or else the whole second of the
+//! receive time, no-sync through the envelope estimator against kernel receive times.
+//! Unknown kinds are not placed.
 
 use twinfuse_livox::{ClockKind, SensorTime};
 
-use crate::time::{ClockSource, HostClock, SensorClock, SensorTimebase, Stamp, Timestamp};
+use crate::time::{
+    ClockFlags, ClockSource, HostClock, PulseLabel, PulseLabels, SensorClock, SensorTimebase,
+    Stamp, Timestamp,
+};
 
 /// A PPS + GPRMC synced device is within a few microseconds of UTC (Livox Hub manual:
 /// the PPS edge resets the counter); the UTC-TAI offset is the fixed current value.
@@ -23,6 +27,7 @@ pub struct LivoxClock {
     host_sigma_ns: i64,
     /// Newest clock kind seen, for reports.
     last_kind: Option<ClockKind>,
+    labels: PulseLabels,
 }
 
 impl LivoxClock {
@@ -38,7 +43,12 @@ impl LivoxClock {
             ),
             host_sigma_ns,
             last_kind: None,
+            labels: PulseLabels::default(),
         }
+    }
+
+    pub fn pulse_label(&mut self, label: PulseLabel) {
+        self.labels.push(label);
     }
 
     /// One (packet time, receive time) pair; `last_ns` is the time of the packet's last
@@ -71,14 +81,29 @@ impl LivoxClock {
                 if sub >= NS_PER_S {
                     return None;
                 }
-                // The edge is the UTC second nearest to (receive time - subsecond).
+                let edge_host = host_rx.saturating_add_ns(-sub);
+                if let Some(pulse) = self.labels.pulse_for(edge_host) {
+                    return Some(Stamp::new(
+                        pulse.saturating_add_ns(sub),
+                        PPS_SIGMA_NS,
+                        ClockSource::Pps,
+                    ));
+                }
+                // No label: the edge is the UTC second nearest to (receive time - subsecond),
+                // right only while the host is within half a second; a labelled sensor that
+                // lost its labels says so.
                 let edge = host_rx.to_unix_utc_ns() - sub;
                 let second = (edge + NS_PER_S / 2).div_euclid(NS_PER_S) * NS_PER_S;
-                Some(Stamp::new(
+                let stamp = Stamp::new(
                     Timestamp::from_unix_utc_ns(second + sub),
                     PPS_SIGMA_NS,
                     ClockSource::Pps,
-                ))
+                );
+                Some(if self.labels.is_empty() {
+                    stamp
+                } else {
+                    stamp.with_flags(ClockFlags::SYNC_LOST)
+                })
             }
             ClockKind::Unknown(_) => None,
         }
@@ -91,6 +116,9 @@ impl LivoxClock {
             Some(ClockKind::Ptp) => self.ptp.describe(),
             Some(ClockKind::FreeRunning) => self.free.describe(),
             Some(ClockKind::GpsUtc) => "GPS/UTC (PPS + GPRMC), TAI by the current leap offset",
+            Some(ClockKind::PpsSubsecond) if !self.labels.is_empty() => {
+                "PPS, seconds from the GNSS receiver's TIM-TP labels"
+            }
             Some(ClockKind::PpsSubsecond) => "PPS only, whole seconds from the host clock",
             Some(ClockKind::Unknown(_)) => "unknown timestamp type, not placed",
         }

@@ -325,6 +325,11 @@ impl LivoxSource {
         }
     }
 
+    /// A GNSS label of a PPS edge (u-blox TIM-TP), for type-4 (PPS) stamps.
+    pub fn pulse_label(&mut self, label: crate::time::PulseLabel) {
+        self.clock.pulse_label(label);
+    }
+
     pub fn pop_batch(&mut self) -> Option<PointBatch> {
         self.frames.pop()
     }

@@ -215,6 +215,13 @@ impl Processor {
     pub fn handle_serial(&mut self, device: usize, chunk: &SerialChunk, now: Duration) {
         let t0 = Instant::now();
         self.serial.handle(device, chunk, now);
+        // A pulse label serves the next edge, which comes within a second: it goes to the
+        // PPS-stamped sensors now, not through the nav records' sample-time ordering.
+        for label in self.serial.take_pulse_labels() {
+            for l in &mut self.livox {
+                l.pulse_label(label);
+            }
+        }
         self.decode_time += t0.elapsed();
         self.send_nav();
     }

@@ -12,7 +12,7 @@ use crate::config::{Config, SerialKind};
 use crate::ingest::SerialChunk;
 use crate::nav::order::DEFAULT_WINDOW_NS;
 use crate::nav::{Attitude, LeverArm, NavData, NavOrder, NavRecord, NavStats, OrderStats};
-use crate::time::Timestamp;
+use crate::time::{PulseLabel, Timestamp};
 
 use super::serial_ublox::UbloxDevice;
 use super::serial_xsens::XsensDevice;
@@ -56,6 +56,11 @@ pub struct SerialDeviceStats {
     pub configured_failed: u64,
     /// u-blox configuration keys the receiver refused (ACK-NAK).
     pub config_rejected_keys: u64,
+    /// u-blox TIM-TP labels handed to PPS-stamped sensors (live only: a raw log has no
+    /// receive times to order pulses by), and TIM-TPs not usable as one (pulse not locked,
+    /// a time base other than GPS or UTC).
+    pub pulse_labels: u64,
+    pub pulse_labels_unusable: u64,
     pub nav: NavStats,
     /// The first errors with their stream offsets.
     pub errors: Vec<SerialErrorEntry>,
@@ -290,7 +295,7 @@ impl SerialInput {
         };
         let mut accept = |r| flow.accept(r);
         match &mut d.driver {
-            Driver::Ublox(u) => u.push(&chunk.bytes, &mut log, &mut accept),
+            Driver::Ublox(u) => u.push(&chunk.bytes, chunk.host_rx, &mut log, &mut accept),
             Driver::Xsens(x) => x.push(&chunk.bytes, chunk.host_rx, now, &mut log, &mut accept),
         }
         self.collect_transmit(device, now);
@@ -368,6 +373,14 @@ impl SerialInput {
     }
 
     /// Records released since the last call, in sample-time order.
+    /// PPS labels (TIM-TP) decoded since the last call, in arrival order.
+    pub fn take_pulse_labels(&mut self) -> impl Iterator<Item = PulseLabel> + '_ {
+        self.devices.iter_mut().flat_map(|d| match &mut d.driver {
+            Driver::Ublox(u) => u.take_pulse_labels(),
+            Driver::Xsens(_) => Vec::new(),
+        })
+    }
+
     pub fn take_released(&mut self) -> std::vec::Drain<'_, NavRecord> {
         self.released.drain(..)
     }

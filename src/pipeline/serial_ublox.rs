@@ -4,10 +4,14 @@
 
 use std::time::Duration;
 
+use twinfuse_ubx::msg::TimeRefGnss;
 use twinfuse_ubx::{
-    Configurator, DecodeError, FrameErrorKind, GnssDecoder, Layers, Outcome, OutputMessage, Port,
-    RoverConfig, StreamStats,
+    Configurator, DecodeError, FrameErrorKind, GnssDecoder, Layers, Message, Outcome,
+    OutputMessage, Port, RoverConfig, StreamStats, TimTp,
 };
+
+use crate::time::gps::tim_tp_pulse;
+use crate::time::{PulseLabel, Timestamp, with_active};
 
 use crate::config::{SerialConfigure, SerialDeviceConfig};
 use crate::nav::NavRecord;
@@ -25,6 +29,9 @@ pub(super) struct UbloxDevice {
     pub(super) nav: UbloxNav,
     rover: Option<RoverConfig>,
     configurator: Option<Configurator>,
+    /// Receive time of the chunk being decoded (`None` in raw-log replay).
+    host_rx: Option<Timestamp>,
+    pulse_labels: Vec<PulseLabel>,
 }
 
 fn message_of(name: &str) -> Option<OutputMessage> {
@@ -40,6 +47,24 @@ fn message_of(name: &str) -> Option<OutputMessage> {
         "tim_tp" => TimTp,
         _ => return None,
     })
+}
+
+/// The TAI time of the edge a TIM-TP announces, its quantisation error added; `None` when
+/// the pulse is not locked to GNSS or counts on a time base other than GPS or UTC.
+fn pulse_of(tp: &TimTp) -> Option<Timestamp> {
+    if tp.tp_not_locked() || (!tp.time_base_utc() && tp.time_ref_gnss() != TimeRefGnss::Gps) {
+        return None;
+    }
+    let nominal = with_active(|leap| {
+        tim_tp_pulse(tp.week, tp.tow_ms, tp.tow_sub_ms, tp.time_base_utc(), leap)
+    })
+    .ok()?;
+    let q_err_ns = if tp.q_err_invalid() {
+        0
+    } else {
+        i64::from(tp.q_err_ps) / 1000
+    };
+    Some(nominal.saturating_add_ns(q_err_ns))
 }
 
 /// The rover setup the config asks for: the driver's ZED-F9P defaults with the keys given.
@@ -86,6 +111,8 @@ impl UbloxDevice {
             nav: UbloxNav::new(&d.name),
             rover,
             configurator: None,
+            host_rx: None,
+            pulse_labels: Vec::new(),
         })
     }
 
@@ -132,9 +159,11 @@ impl UbloxDevice {
     pub(super) fn push(
         &mut self,
         bytes: &[u8],
+        host_rx: Option<Timestamp>,
         log: &mut DeviceLog<'_>,
         accept: &mut impl FnMut(NavRecord),
     ) {
+        self.host_rx = host_rx;
         self.decoder.push(bytes);
         self.drain(log, accept);
         self.check_config(log);
@@ -147,6 +176,20 @@ impl UbloxDevice {
                 twinfuse_ubx::Output::Ubx(m) => {
                     if let Some(c) = &mut self.configurator {
                         c.handle_message(&m.message);
+                    }
+                    if let Message::TimTp(tp) = &m.message
+                        && let Some(rx) = self.host_rx
+                    {
+                        match pulse_of(tp) {
+                            Some(pulse) => {
+                                log.stats.pulse_labels += 1;
+                                self.pulse_labels.push(PulseLabel {
+                                    pulse,
+                                    label_rx: rx,
+                                });
+                            }
+                            None => log.stats.pulse_labels_unusable += 1,
+                        }
                     }
                     self.nav.message(&m.message, m.epoch, accept);
                 }
@@ -163,6 +206,10 @@ impl UbloxDevice {
                 }
             }
         }
+    }
+
+    pub(super) fn take_pulse_labels(&mut self) -> Vec<PulseLabel> {
+        std::mem::take(&mut self.pulse_labels)
     }
 
     pub(super) fn finish(&mut self, log: &mut DeviceLog<'_>, accept: &mut impl FnMut(NavRecord)) {

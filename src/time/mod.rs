@@ -124,5 +124,5 @@ pub use leap::{
     LeapError, LeapTable, LeapUpdate, ReceiverLeapInfo, apply_receiver_active, with_active,
 };
 pub use pairs::{PairCheck, check_pairs};
-pub use pps::{PpsClock, PpsError};
+pub use pps::{PpsClock, PpsError, PulseLabel, PulseLabels};
 pub use sensor_clock::{ClockFaultCounts, SensorClock, SensorTimebase};

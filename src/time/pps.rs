@@ -119,11 +119,86 @@ impl PpsClock {
     }
 }
 
+/// A PPS edge's GNSS label (u-blox TIM-TP: "the next pulse is at T") and the host time the
+/// label arrived.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PulseLabel {
+    pub pulse: Timestamp,
+    pub label_rx: Timestamp,
+}
+
+/// Labels a pulse can be announced this long before its edge (TIM-TP comes once per pulse,
+/// after the previous edge) plus slack for a missed message.
+const LABEL_LEAD_MAX_NS: i64 = 1_500_000_000;
+const LABELS_KEPT: usize = 8;
+
+/// The newest pulse labels, for sensors whose counter restarts at each PPS edge (Livox
+/// timestamp type 4): which GNSS second an edge was is told by host-time ORDER alone (the
+/// label of edge P arrives between edges P-1 and P), so the host clock may be wrong by
+/// any amount. It assumes a label arrives later after its previous edge than a LiDAR packet
+/// takes from the device to the host (milliseconds against sub-millisecond).
+#[derive(Clone, Debug, Default)]
+pub struct PulseLabels {
+    labels: std::collections::VecDeque<PulseLabel>,
+}
+
+impl PulseLabels {
+    pub fn push(&mut self, l: PulseLabel) {
+        if self.labels.len() == LABELS_KEPT {
+            self.labels.pop_front();
+        }
+        self.labels.push_back(l);
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+
+    /// The pulse of an edge the host would have seen at `edge_host` (receive time minus the
+    /// counter's time since the edge): the newest label that arrived before it, if recent.
+    pub fn pulse_for(&self, edge_host: Timestamp) -> Option<Timestamp> {
+        self.labels
+            .iter()
+            .rev()
+            .find(|l| l.label_rx < edge_host)
+            .filter(|l| edge_host.diff_ns(l.label_rx) <= LABEL_LEAD_MAX_NS)
+            .map(|l| l.pulse)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     const S: i64 = 1_000_000_000;
+
+    #[test]
+    fn an_edge_takes_the_label_that_came_before_it() {
+        let mut l = PulseLabels::default();
+        // Host clock 3.4 s behind GNSS; labels 0.2 s after each edge announce the next one.
+        let host = |tai: i64| Timestamp::from_ns(tai - 3_400_000_000);
+        let t0 = 1_900_000_000 * S;
+        assert_eq!(l.pulse_for(host(t0)), None);
+        for k in 0..10 {
+            l.push(PulseLabel {
+                pulse: Timestamp::from_ns(t0 + (k + 1) * S),
+                label_rx: host(t0 + k * S + 200_000_000),
+            });
+        }
+        // An edge of pulse 9 seen 0.3 ms late; one of pulse 10 just after it.
+        assert_eq!(
+            l.pulse_for(host(t0 + 9 * S + 300_000)),
+            Some(Timestamp::from_ns(t0 + 9 * S))
+        );
+        assert_eq!(
+            l.pulse_for(host(t0 + 10 * S + 300_000)),
+            Some(Timestamp::from_ns(t0 + 10 * S))
+        );
+        // Labels stopped: two seconds on, no label vouches for the edge.
+        assert_eq!(l.pulse_for(host(t0 + 12 * S)), None);
+        // Only the newest eight are kept.
+        assert_eq!(l.labels.len(), 8);
+    }
 
     /// A counter 20 ppm fast with an arbitrary origin, pulses each second.
     #[test]
