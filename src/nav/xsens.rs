@@ -183,9 +183,28 @@ fn enu_r_local(frame: CoordinateFrame) -> Option<UnitQuaternion<f64>> {
     ))
 }
 
-/// The vehicle attitude from the quaternion output, else the Euler angles (the rotation
-/// matrix output is not used: its element order is not verified against real data).
-/// `Some(Err)` for an orientation in a reserved frame or a degenerate quaternion.
+/// How far a RotationMatrix output may be from orthonormal (Float32 and Fp12.20 rounding
+/// is ~1e-6; anything near this bound is not a rotation).
+const MAX_ORTHONORMAL_ERROR: f64 = 1e-3;
+
+/// local <- AHRS from the RotationMatrix output. Its nine values a..i are the matrix
+/// column by column: checked against the Quaternion output of the same messages in the
+/// einride5 MTi-G-710 capture (92 messages carry both; they agree to 2e-7 column-major,
+/// differ by 1e-2 row-major). `None` for a matrix that is no rotation.
+fn from_rotation_matrix(values: &[f64; 9]) -> Option<UnitQuaternion<f64>> {
+    let m = Matrix3::from_column_slice(values);
+    let off = (m.transpose() * m - Matrix3::identity()).abs().max();
+    if !(off < MAX_ORTHONORMAL_ERROR && m.determinant() > 0.0) {
+        return None;
+    }
+    Some(UnitQuaternion::from_rotation_matrix(
+        &Rotation3::from_matrix_unchecked(m),
+    ))
+}
+
+/// The vehicle attitude from the quaternion output, else the rotation matrix, else the
+/// Euler angles. `Some(Err)` for an orientation in a reserved frame, a degenerate
+/// quaternion or a matrix that is no rotation.
 fn attitude(s: &Sample, ahrs_r_vehicle: UnitQuaternion<f64>) -> Option<Result<Attitude, ()>> {
     let (local_r_ahrs, frame) = if let Some(q) = &s.quaternion {
         let [w, x, y, z] = q.values;
@@ -195,6 +214,11 @@ fn attitude(s: &Sample, ahrs_r_vehicle: UnitQuaternion<f64>) -> Option<Result<At
             return Some(Err(()));
         }
         (UnitQuaternion::from_quaternion(raw), q.frame())
+    } else if let Some(r) = &s.rotation_matrix {
+        let Some(q) = from_rotation_matrix(&r.values) else {
+            return Some(Err(()));
+        };
+        (q, r.frame())
     } else {
         let e = s.euler_angles?;
         let [r, p, y] = e.values.map(f64::to_radians);
@@ -209,4 +233,128 @@ fn attitude(s: &Sample, ahrs_r_vehicle: UnitQuaternion<f64>) -> Option<Result<At
         q_enu_vehicle: [q.w, q.i, q.j, q.k],
         rpy_deg: [roll.to_degrees(), pitch.to_degrees(), yaw.to_degrees()],
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use twinfuse_xsens::{Decoder, Output, xdi::DataId};
+
+    fn angle_between(a: &Attitude, b: &Attitude) -> f64 {
+        let q = |v: [f64; 4]| {
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(v[0], v[1], v[2], v[3]))
+        };
+        q(a.q_enu_vehicle).angle_to(&q(b.q_enu_vehicle))
+    }
+
+    /// The nine wire values of `q`'s matrix, column by column (a = R11, b = R21, ...).
+    fn wire_matrix(q: &UnitQuaternion<f64>) -> [f64; 9] {
+        let m = q.to_rotation_matrix().into_inner();
+        let mut v = [0.0; 9];
+        v.copy_from_slice(m.as_slice());
+        v
+    }
+
+    #[test]
+    fn attitude_comes_from_the_rotation_matrix_without_a_quaternion() {
+        let mount = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3);
+        let local_r_ahrs = UnitQuaternion::from_euler_angles(0.1, -0.2, 1.3);
+        let mut with_q = Sample::default();
+        with_q.quaternion = Some(Reals {
+            values: [
+                local_r_ahrs.w,
+                local_r_ahrs.i,
+                local_r_ahrs.j,
+                local_r_ahrs.k,
+            ],
+            id: DataId(0x2010),
+        });
+        let mut with_m = Sample::default();
+        with_m.rotation_matrix = Some(Reals {
+            values: wire_matrix(&local_r_ahrs),
+            id: DataId(0x2020),
+        });
+        let a = attitude(&with_q, mount.inverse()).unwrap().unwrap();
+        let b = attitude(&with_m, mount.inverse()).unwrap().unwrap();
+        assert!(angle_between(&a, &b) < 1e-9, "{a:?} vs {b:?}");
+        // Read row by row instead, the same values are another rotation.
+        let mut transposed = with_m.clone();
+        let t = Matrix3::from_column_slice(&wire_matrix(&local_r_ahrs)).transpose();
+        transposed.rotation_matrix = Some(Reals {
+            values: wire_matrix(&UnitQuaternion::from_matrix(&t)),
+            id: DataId(0x2020),
+        });
+        let c = attitude(&transposed, mount.inverse()).unwrap().unwrap();
+        assert!(angle_between(&a, &c) > 0.1);
+        // NED output (0x2024): the same physical attitude as its ENU equivalent.
+        let mut ned = with_m.clone();
+        let enu_r_ned = enu_r_local(CoordinateFrame::Ned).unwrap();
+        ned.rotation_matrix = Some(Reals {
+            values: wire_matrix(&(enu_r_ned.inverse() * local_r_ahrs)),
+            id: DataId(0x2024),
+        });
+        let d = attitude(&ned, mount.inverse()).unwrap().unwrap();
+        assert!(angle_between(&a, &d) < 1e-9);
+    }
+
+    #[test]
+    fn a_matrix_that_is_no_rotation_is_an_invalid_orientation() {
+        let mut s = Sample::default();
+        for values in [
+            [0.0; 9],
+            // A reflection: orthonormal, determinant -1.
+            [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0],
+            [2.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 2.0],
+        ] {
+            s.rotation_matrix = Some(Reals {
+                values,
+                id: DataId(0x2020),
+            });
+            assert_eq!(attitude(&s, UnitQuaternion::identity()), Some(Err(())));
+        }
+        let mut nav = XsensNav::new("ahrs", UnitQuaternion::identity(), 1_000_000);
+        s.utc_time = Some(twinfuse_xsens::UtcTime {
+            ns: 0,
+            year: 2026,
+            month: 12,
+            day: 13,
+            hour: 12,
+            minute: 0,
+            second: 0,
+            flags: twinfuse_xsens::UtcTime::VALID_UTC,
+        });
+        let mut records = Vec::new();
+        nav.records(&s, None, &mut |r| records.push(r));
+        assert!(records.is_empty());
+        assert_eq!(nav.stats().invalid_orientation, 1);
+    }
+
+    /// einride5 (MTi-G-710) carries Quaternion and RotationMatrix in the same messages:
+    /// the attitude from the matrix alone equals the one from the quaternion.
+    #[test]
+    fn real_rotation_matrices_give_the_quaternion_attitude() {
+        let Some(path) = twinfuse_testdata::shared_data("xsens/einride5.output.bin") else {
+            return;
+        };
+        let bytes = std::fs::read(path).unwrap();
+        let mount = UnitQuaternion::from_euler_angles(0.02, 0.0, -1.5);
+        let (mut compared, mut worst) = (0, 0.0f64);
+        Decoder::new().push(&bytes, 0, |out| {
+            let Output::Data { sample, .. } = out else {
+                return;
+            };
+            if sample.quaternion.is_none() || sample.rotation_matrix.is_none() {
+                return;
+            }
+            let from_q = attitude(sample, mount.inverse()).unwrap().unwrap();
+            let mut matrix_only = sample.clone();
+            matrix_only.quaternion = None;
+            let from_m = attitude(&matrix_only, mount.inverse()).unwrap().unwrap();
+            worst = worst.max(angle_between(&from_q, &from_m));
+            compared += 1;
+        });
+        assert_eq!(compared, 92);
+        // Float32 values: agreement to well under a millidegree.
+        assert!(worst < 1e-5, "worst angle {worst} rad");
+    }
 }
