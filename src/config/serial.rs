@@ -68,6 +68,13 @@ pub struct SerialConfigure {
     /// u-blox: accept RTCM3 corrections in on UART1 (default on).
     #[serde(default)]
     pub rtcm_in: Option<bool>,
+    /// Both: sends of each command (Xsens step, u-blox key) before the configuration
+    /// fails; default 5 (Xsens), 3 (u-blox).
+    #[serde(default)]
+    pub attempts: Option<u8>,
+    /// Both: how long each send waits for its ack, ms; default 500 (Xsens), 1000 (u-blox).
+    #[serde(default)]
+    pub timeout_ms: Option<u32>,
 }
 
 /// Names accepted in `configure.messages`.
@@ -145,6 +152,16 @@ fn validate_configure(
     key: &dyn Fn(&str) -> String,
 ) -> Result<(), Fault> {
     let wrong = |k: &str, m: &str| Err((key(&format!("configure.{k}")), m.to_owned()));
+    if let Some(a) = c.attempts
+        && !(1..=20).contains(&a)
+    {
+        return wrong("attempts", "must be in 1..=20");
+    }
+    if let Some(t) = c.timeout_ms
+        && !(10..=60_000).contains(&t)
+    {
+        return wrong("timeout_ms", "must be in 10..=60000");
+    }
     match kind {
         SerialKind::Xsens => {
             if c.rate_ms.is_some() || c.messages.is_some() || c.nmea_out.is_some() {

@@ -1,9 +1,12 @@
 //! Live serial ports for the processing loop: one [`SerialReader`] per `[[serial]]` device
 //! feeding a bounded queue; [`SerialPorts::pump`] moves the chunks into the processor,
 //! runs configuration deadlines on the loop's monotonic time and writes what the drivers
-//! want sent. Reconnecting is the reader's; the processor sees it as a new session.
+//! want sent. Reconnecting is the reader's; the processor sees it as a new session, and
+//! configuration starts as soon as a port (re)opens.
 
+use std::cell::Cell;
 use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use crate::config::Config;
@@ -15,6 +18,10 @@ use super::processor::Processor;
 struct Port {
     reader: SerialReader,
     sink: QueueSink<SerialChunk>,
+    stats: Arc<SerialStats>,
+    /// Opens already handed to the processor. The reader numbers its connections by its
+    /// opens (session n is the n-th open), so this is the newest session configured.
+    opens_seen: Cell<u64>,
 }
 
 /// One device's port counters, kept by the caller after the loop took the ports.
@@ -43,7 +50,12 @@ impl SerialPorts {
             let sink = QueueSink::with_capacity(cfg.daemon.queue_capacity);
             let port = SerialPortConfig::new(cfg.resolve(&d.path), d.baud);
             let reader = SerialReader::spawn(port, sink.clone(), clock)?;
-            ports.push(Port { reader, sink });
+            ports.push(Port {
+                stats: reader.stats(),
+                reader,
+                sink,
+                opens_seen: Cell::new(0),
+            });
         }
         Ok(Self {
             ports,
@@ -65,15 +77,33 @@ impl SerialPorts {
             .collect()
     }
 
-    /// Begins device configuration (bytes are written as soon as each port is open).
+    /// Configures the devices whose ports are already open; the others are configured by
+    /// `pump` once they open. Commands are never queued for a port that is not open: a
+    /// device not there yet would miss them while their timeouts ran out.
     pub fn start(&self, p: &mut Processor) {
-        p.serial_mut().start(self.started.elapsed());
+        self.notice_opens(p, self.started.elapsed());
         self.transmit(p);
     }
 
-    /// Everything the readers queued goes to the processor; deadlines run; replies go out.
+    /// A port that opened since the last look starts its device's configuration, before
+    /// any byte from it: a device waiting for commands (just plugged in, in config mode)
+    /// sends none, so waiting for its first read would wait forever.
+    fn notice_opens(&self, p: &mut Processor, now: std::time::Duration) {
+        for (i, port) in self.ports.iter().enumerate() {
+            let opens = port.stats.opens.load(Ordering::Acquire);
+            if opens > port.opens_seen.get() {
+                port.opens_seen.set(opens);
+                let session = u32::try_from(opens).unwrap_or(u32::MAX);
+                p.serial_mut().port_opened(i, session, now);
+            }
+        }
+    }
+
+    /// Ports that opened start configuring; everything the readers queued goes to the
+    /// processor; deadlines run; commands go out.
     pub fn pump(&self, p: &mut Processor) {
         let now = self.started.elapsed();
+        self.notice_opens(p, now);
         for (i, port) in self.ports.iter().enumerate() {
             while let Some(chunk) = port.sink.queue().pop() {
                 p.handle_serial(i, &chunk, now);

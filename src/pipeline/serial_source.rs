@@ -21,6 +21,8 @@ use super::serial_xsens::XsensDevice;
 const KEPT_ERRORS: usize = 100;
 /// Errors logged per device; the rest are only counted.
 const LOGGED_ERRORS: u64 = 20;
+/// Configuration failures kept per device (each reconnect may add one).
+const KEPT_CONFIG_ERRORS: usize = 20;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SerialSetupError {
@@ -52,10 +54,14 @@ pub struct SerialDeviceStats {
     pub data_errors: u64,
     /// Xsens replies whose payload did not fit their message id.
     pub message_errors: u64,
+    /// Start-up configurations the device took completely.
     pub configured_ok: u64,
+    /// Start-up configurations that timed out, were refused or (u-blox) had a key NAKed.
     pub configured_failed: u64,
     /// u-blox configuration keys the receiver refused (ACK-NAK).
     pub config_rejected_keys: u64,
+    /// Why configurations failed, naming the device and the step (the first few).
+    pub config_errors: Vec<String>,
     pub nav: NavStats,
     /// The first errors with their stream offsets.
     pub errors: Vec<SerialErrorEntry>,
@@ -84,6 +90,17 @@ pub(super) struct DeviceLog<'a> {
 }
 
 impl DeviceLog<'_> {
+    /// A configuration run ended without the device set up as asked: counted, logged and
+    /// kept with the device's name and the step.
+    pub fn config_failed(&mut self, e: impl std::fmt::Display) {
+        self.stats.configured_failed += 1;
+        let message = format!("{}: {e}", self.name);
+        tracing::warn!("device configuration failed: {message}");
+        if self.stats.config_errors.len() < KEPT_CONFIG_ERRORS {
+            self.stats.config_errors.push(message);
+        }
+    }
+
     /// Logs (the first few) and keeps (the first hundred) one error at stream byte `offset`.
     pub fn error(&mut self, offset: u64, e: impl std::fmt::Display) {
         let s = &*self.stats;
@@ -107,7 +124,12 @@ enum Driver {
 struct Device {
     name: String,
     kind: SerialKind,
+    /// Connection whose bytes the driver is decoding.
     session: u32,
+    /// Connection the configuration was last started for: configuration begins when a port
+    /// opens, before the device sent anything (a device waiting for commands sends
+    /// nothing), and runs once per connection.
+    config_session: u32,
     driver: Driver,
     stats: SerialDeviceStats,
     first_stamp: Option<Timestamp>,
@@ -190,6 +212,7 @@ impl SerialInput {
                 name: d.name.clone(),
                 kind: d.kind,
                 session: 0,
+                config_session: 0,
                 driver,
                 stats: SerialDeviceStats::default(),
                 first_stamp: None,
@@ -216,17 +239,21 @@ impl SerialInput {
         self.devices.get(device).and_then(|d| d.last_stamp)
     }
 
-    /// Starts the configuration of every device that asks for it (live, ports just opened).
-    pub fn start(&mut self, now: Duration) {
-        for i in 0..self.devices.len() {
-            self.start_device(i, now);
-        }
+    /// Live: the port of `device` opened as connection `session` (1 for the first open):
+    /// its configuration starts now, once per connection, whether or not the device has
+    /// sent anything yet.
+    pub fn port_opened(&mut self, device: usize, session: u32, now: Duration) {
+        self.start_device(device, session, now);
     }
 
-    fn start_device(&mut self, i: usize, now: Duration) {
+    fn start_device(&mut self, i: usize, session: u32, now: Duration) {
         let Some(d) = self.devices.get_mut(i) else {
             return;
         };
+        if d.config_session == session {
+            return;
+        }
+        d.config_session = session;
         let mut log = DeviceLog {
             name: &d.name,
             stats: &mut d.stats,
@@ -259,8 +286,9 @@ impl SerialInput {
             }
             if reconnect {
                 tracing::info!(device = %d.name, session = chunk.session, "device reconnected");
-                // A replugged device may have lost a RAM configuration.
-                self.start_device(device, now);
+                // A replugged device may have lost a RAM configuration; started here if
+                // its bytes came before the open was noticed.
+                self.start_device(device, chunk.session, now);
             }
         }
         let Self {

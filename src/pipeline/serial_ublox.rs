@@ -5,8 +5,8 @@
 use std::time::Duration;
 
 use twinfuse_ubx::{
-    Configurator, DecodeError, FrameErrorKind, GnssDecoder, Layers, Outcome, OutputMessage, Port,
-    RoverConfig, StreamStats,
+    Configurator, DecodeError, FailReason, FrameErrorKind, GnssDecoder, KeyFailure, Layers,
+    Outcome, OutputMessage, Port, RoverConfig, StreamStats,
 };
 
 use crate::config::{SerialConfigure, SerialDeviceConfig};
@@ -19,11 +19,18 @@ use super::serial_source::{DeviceLog, SerialSetupError};
 const CONFIG_TIMEOUT: Duration = Duration::from_secs(1);
 const CONFIG_ATTEMPTS: u8 = 3;
 
+/// A refused or unanswered key for reports: its name and the id u-blox documents.
+fn key_name(k: &KeyFailure) -> String {
+    format!("{:?} ({:#010x})", k.key, k.key_id)
+}
+
 pub(super) struct UbloxDevice {
     decoder: GnssDecoder,
     base_offset: u64,
     pub(super) nav: UbloxNav,
     rover: Option<RoverConfig>,
+    timeout: Duration,
+    attempts: u8,
     configurator: Option<Configurator>,
 }
 
@@ -85,6 +92,16 @@ impl UbloxDevice {
             base_offset: 0,
             nav: UbloxNav::new(&d.name),
             rover,
+            timeout: d
+                .configure
+                .as_ref()
+                .and_then(|c| c.timeout_ms)
+                .map_or(CONFIG_TIMEOUT, |ms| Duration::from_millis(u64::from(ms))),
+            attempts: d
+                .configure
+                .as_ref()
+                .and_then(|c| c.attempts)
+                .unwrap_or(CONFIG_ATTEMPTS),
             configurator: None,
         })
     }
@@ -97,18 +114,15 @@ impl UbloxDevice {
         let Some(rover) = &self.rover else {
             return;
         };
-        let made = rover.items().and_then(|items| {
-            Configurator::new(rover.layers, &items, CONFIG_TIMEOUT, CONFIG_ATTEMPTS)
-        });
+        let made = rover
+            .items()
+            .and_then(|items| Configurator::new(rover.layers, &items, self.timeout, self.attempts));
         match made {
             Ok(c) => {
                 tracing::info!(device = %log.name, keys = c.progress().1, "configuring the receiver: one CFG-VALSET per key");
                 self.configurator = Some(c);
             }
-            Err(e) => {
-                log.stats.configured_failed += 1;
-                tracing::warn!(device = %log.name, "receiver configuration not sent: {e}");
-            }
+            Err(e) => log.config_failed(format_args!("u-blox configuration not sent: {e}")),
         }
     }
 
@@ -197,18 +211,35 @@ impl UbloxDevice {
         };
         match c.outcome() {
             Outcome::InProgress => return,
-            Outcome::Done { rejected } => {
+            Outcome::Done { rejected: [] } => {
                 log.stats.configured_ok += 1;
+                tracing::info!(device = %log.name, keys = c.progress().1, "receiver configured");
+            }
+            // The receiver runs, but not as asked: a failure, with every refused key named.
+            Outcome::Done { rejected } => {
                 log.stats.config_rejected_keys += rejected.len() as u64;
-                for k in rejected {
-                    tracing::warn!(device = %log.name, key = format_args!("{:#010x}", k.key_id), "receiver refused (ACK-NAK) key {:?}", k.key);
-                }
-                tracing::info!(device = %log.name, keys = c.progress().1, refused = rejected.len(), "receiver configured");
+                let keys: Vec<String> = rejected.iter().map(key_name).collect();
+                log.config_failed(format_args!(
+                    "u-blox CFG-VALSET refused (ACK-NAK) for {} of {} keys: {}",
+                    rejected.len(),
+                    c.progress().1,
+                    keys.join(", ")
+                ));
             }
             Outcome::Aborted { at, rejected } => {
-                log.stats.configured_failed += 1;
                 log.stats.config_rejected_keys += rejected.len() as u64;
-                tracing::warn!(device = %log.name, key = format_args!("{:#010x}", at.key_id), "receiver configuration aborted at {:?}: {:?}", at.key, at.reason);
+                let why = match at.reason {
+                    FailReason::NoReply { attempts } => {
+                        format!("no ACK-ACK/ACK-NAK after {attempts} attempts")
+                    }
+                    FailReason::Nak => "ACK-NAK".to_owned(),
+                };
+                log.config_failed(format_args!(
+                    "u-blox CFG-VALSET of key {} ({} of {}): {why}; later keys not sent",
+                    key_name(&at),
+                    c.progress().0 + 1,
+                    c.progress().1
+                ));
             }
         }
         self.configurator = None;

@@ -21,6 +21,7 @@ pub(super) struct XsensDevice {
     base_offset: u64,
     pub(super) nav: XsensNav,
     outputs: Option<OutputConfiguration>,
+    policy: StartupPolicy,
     startup: Option<Startup>,
     /// A reply re-framed for the start-up machine, reused.
     reply_frame: Vec<u8>,
@@ -50,6 +51,20 @@ pub(super) fn outputs_of(
         })
 }
 
+/// The driver's timing unless the config sets attempts or the per-send timeout.
+fn policy_of(d: &SerialDeviceConfig) -> StartupPolicy {
+    let mut p = StartupPolicy::default();
+    if let Some(c) = &d.configure {
+        if let Some(a) = c.attempts {
+            p.attempts = u32::from(a);
+        }
+        if let Some(ms) = c.timeout_ms {
+            p.timeout = Duration::from_millis(u64::from(ms));
+        }
+    }
+    p
+}
+
 impl XsensDevice {
     pub(super) fn new(
         index: usize,
@@ -62,6 +77,7 @@ impl XsensDevice {
             base_offset: 0,
             nav: XsensNav::new(&d.name, mounting, host_sigma_ns),
             outputs: outputs_of(index, d)?,
+            policy: policy_of(d),
             startup: None,
             reply_frame: Vec::with_capacity(256),
             host_sigma_ns,
@@ -79,7 +95,7 @@ impl XsensDevice {
     pub(super) fn start(&mut self, log: &DeviceLog<'_>, now: Duration) {
         if let Some(outputs) = self.outputs {
             tracing::info!(device = %log.name, "configuring the outputs: GoToConfig, ReqDID, SetOutputConfiguration, GoToMeasurement");
-            self.startup = Some(Startup::new(outputs, StartupPolicy::default(), now));
+            self.startup = Some(Startup::new(outputs, self.policy, now));
         }
     }
 
@@ -204,10 +220,7 @@ impl XsensDevice {
                 log.stats.configured_ok += 1;
                 tracing::info!(device = %log.name, device_id = ?r.device_id, outputs = r.applied.settings().len(), sends = r.sends, "device configured");
             }
-            Some(Err(e)) => {
-                log.stats.configured_failed += 1;
-                tracing::warn!(device = %log.name, "device configuration failed: {e}");
-            }
+            Some(Err(e)) => log.config_failed(format_args!("Xsens start-up: {e}")),
         }
         self.startup = None;
     }
