@@ -490,3 +490,7 @@ fn release_one(
     }
     released.push(r);
 }
+
+#[cfg(test)]
+#[path = "serial_source_tests.rs"]
+mod tests;

@@ -4,8 +4,8 @@
 use std::time::Duration;
 
 use twinfuse_xsens::{
-    Decoder, Frame, FramingError, FramingStats, Inventory, Output, OutputConfiguration,
-    OutputSetting, Reply, Startup, StartupPolicy, xdi::DataId,
+    Decoder, FramingError, FramingStats, Inventory, Output, OutputConfiguration, OutputSetting,
+    Startup, StartupPolicy, xdi::DataId,
 };
 
 use crate::config::SerialDeviceConfig;
@@ -23,8 +23,6 @@ pub(super) struct XsensDevice {
     outputs: Option<OutputConfiguration>,
     policy: StartupPolicy,
     startup: Option<Startup>,
-    /// A reply re-framed for the start-up machine, reused.
-    reply_frame: Vec<u8>,
     host_sigma_ns: i64,
 }
 
@@ -79,7 +77,6 @@ impl XsensDevice {
             outputs: outputs_of(index, d)?,
             policy: policy_of(d),
             startup: None,
-            reply_frame: Vec::with_capacity(256),
             host_sigma_ns,
         })
     }
@@ -131,7 +128,6 @@ impl XsensDevice {
             base_offset,
             nav,
             startup,
-            reply_frame,
             ..
         } = self;
         let base = *base_offset;
@@ -157,7 +153,7 @@ impl XsensDevice {
             }
             Output::Reply { reply, .. } => {
                 if let Some(s) = startup.as_mut() {
-                    feed_reply(s, reply, reply_frame, now);
+                    s.handle_reply(reply, now);
                 }
             }
             Output::Other {
@@ -237,16 +233,5 @@ fn framing_error(base: u64, e: FramingError, log: &mut DeviceLog<'_>) {
             at,
             format_args!("{e} (connection offset; stream byte {at})"),
         );
-    }
-}
-
-/// The decoder parsed the reply already; the start-up machine takes frames, so the reply
-/// is framed again (rare: a handful per start-up).
-fn feed_reply(s: &mut Startup, reply: Reply, scratch: &mut Vec<u8>, now: Duration) {
-    scratch.clear();
-    if reply.emit(scratch).is_ok()
-        && let Ok(frame) = Frame::new_checked(&scratch[..])
-    {
-        s.handle_frame(&frame, now);
     }
 }

@@ -1,7 +1,9 @@
 //! Sans-IO start-up of an MTi: GoToConfig, ReqDID, SetOutputConfiguration, GoToMeasurement,
 //! each acknowledged before the next, with a timeout and a bounded number of sends per
 //! step. Time is passed in; the caller writes `poll_transmit` bytes to the port, feeds every
-//! received frame to `handle_frame` and sleeps until `poll_timeout`.
+//! received frame to `handle_frame` (or every reply a `Decoder` parsed to `handle_reply`)
+//! and sleeps until `poll_timeout`. The first command is ready at once: a device waiting
+//! in config mode says nothing until spoken to.
 
 use std::time::Duration;
 
@@ -143,13 +145,19 @@ impl Startup {
 
     /// Feeds one received frame; anything but the awaited reply is counted and ignored.
     pub fn handle_frame<T: AsRef<[u8]>>(&mut self, frame: &Frame<T>, now: Duration) {
+        match Reply::parse(frame) {
+            Ok(Some(reply)) => self.handle_reply(reply, now),
+            _ if self.outcome.is_some() => {}
+            _ => self.ignored += 1,
+        }
+    }
+
+    /// Feeds one reply already parsed (by a `Decoder`); anything but the awaited reply is
+    /// counted and ignored.
+    pub fn handle_reply(&mut self, reply: Reply, now: Duration) {
         if self.outcome.is_some() {
             return;
         }
-        let Ok(Some(reply)) = Reply::parse(frame) else {
-            self.ignored += 1;
-            return;
-        };
         match (self.step, reply) {
             (step, Reply::Error(code)) => {
                 if self.attempts >= self.policy.attempts {
@@ -221,5 +229,115 @@ impl Startup {
         self.deadline = None;
         self.outbox_ready = false;
         self.outcome = Some(outcome);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::OutputSetting;
+    use crate::decoder::{Decoder, Output};
+    use crate::frame::FrameRepr;
+    use crate::mid::MessageId;
+    use crate::xdi::DataId;
+
+    fn outputs() -> OutputConfiguration {
+        OutputConfiguration::new(&[
+            OutputSetting {
+                id: DataId(0x1020),
+                rate_hz: 0xFFFF,
+            },
+            OutputSetting {
+                id: DataId(0x2020),
+                rate_hz: 100,
+            },
+        ])
+        .unwrap()
+    }
+
+    fn command(s: &mut Startup) -> Option<Command> {
+        let bytes = s.poll_transmit()?.to_vec();
+        Command::parse(&Frame::new_checked(&bytes[..]).unwrap()).unwrap()
+    }
+
+    fn framed(r: Reply) -> Vec<u8> {
+        let mut out = Vec::new();
+        r.emit(&mut out).unwrap();
+        out
+    }
+
+    /// The daemon's fault was to wait for the device's first bytes before configuring it
+    /// again after a replug; the machine itself must never need them.
+    #[test]
+    fn the_first_command_is_ready_before_the_device_said_anything() {
+        let t0 = Duration::from_secs(7);
+        let mut s = Startup::new(outputs(), StartupPolicy::default(), t0);
+        assert_eq!(command(&mut s), Some(Command::GoToConfig));
+        assert_eq!(command(&mut s), None, "each command is handed out once");
+        assert_eq!(
+            s.poll_timeout(),
+            Some(t0 + StartupPolicy::default().timeout)
+        );
+        // Replies meant for a previous connection's later steps do not move it on.
+        s.handle_reply(Reply::DeviceId(1), t0);
+        s.handle_reply(Reply::GoToMeasurementAck, t0);
+        s.handle_reply(Reply::OutputConfiguration(outputs()), t0);
+        assert_eq!((s.step(), s.outcome()), (Step::GoToConfig, None));
+        assert_eq!(command(&mut s), None);
+    }
+
+    /// What a real MTi sends while being configured, fed one byte per read: MTData2 (one of
+    /// extended length) before GoToConfig takes effect and again before the
+    /// GoToMeasurement ack, the SetOutputConfiguration ack echoing its payload, and a
+    /// second GoToConfigAck for a resent GoToConfig.
+    #[test]
+    fn replies_split_across_reads_among_data_reach_measurement() {
+        let t = Duration::ZERO;
+        let mut s = Startup::new(outputs(), StartupPolicy::default(), t);
+        let mut dec = Decoder::new();
+        let mut sent = vec![command(&mut s).unwrap()];
+        let mut long = Vec::new();
+        for _ in 0..2 {
+            long.extend_from_slice(&[0x77, 0x70, 150]);
+            long.extend_from_slice(&[0x5A; 150]);
+        }
+        let mut data = Vec::new();
+        FrameRepr::new(MessageId::MtData2, &long)
+            .emit_vec(&mut data)
+            .unwrap();
+        assert_eq!(data[3], 0xFF, "extended length");
+        let replies = [
+            framed(Reply::GoToConfigAck),
+            framed(Reply::GoToConfigAck),
+            framed(Reply::DeviceId(0x0371_0042)),
+            framed(Reply::OutputConfiguration(outputs())),
+            data.clone(),
+            framed(Reply::GoToMeasurementAck),
+            data,
+        ];
+        for bytes in replies.iter().flatten() {
+            dec.push(std::slice::from_ref(bytes), 0, |o| {
+                if let Output::Reply { reply, .. } = o {
+                    s.handle_reply(reply, t);
+                }
+            });
+            sent.extend(command(&mut s));
+        }
+        assert_eq!(
+            sent,
+            [
+                Command::GoToConfig,
+                Command::ReqDid,
+                Command::SetOutputConfiguration(outputs()),
+                Command::GoToMeasurement
+            ]
+        );
+        let report = s.outcome().unwrap().unwrap();
+        assert_eq!(report.device_id, Some(0x0371_0042));
+        assert_eq!(report.applied, outputs());
+        assert_eq!(report.sends, 4);
+        // The second GoToConfigAck came while ReqDID was awaited.
+        assert_eq!(report.ignored_frames, 1);
+        assert_eq!(dec.framing().errors(), 0);
     }
 }
