@@ -422,6 +422,27 @@ fn bad_serial_config_keys_are_named() {
         key(&format!("{TWO_DEVICES}configure = {{ rate_ms = 100 }}\n")),
         "serial[1].configure.outputs"
     );
+    assert_eq!(
+        key(&format!(
+            "{TWO_DEVICES}configure = {{ outputs = [[0x2010, 100]], attempts = 0 }}\n"
+        )),
+        "serial[1].configure.attempts"
+    );
+    assert_eq!(
+        key(&TWO_DEVICES.replace(
+            "baud = 460800",
+            "baud = 460800\nconfigure = { timeout_ms = 5 }"
+        )),
+        "serial[0].configure.timeout_ms"
+    );
+    let both = format!(
+        "{}configure = {{ outputs = [[0x2010, 100]], attempts = 20, timeout_ms = 60000 }}\n",
+        TWO_DEVICES.replace(
+            "baud = 460800",
+            "baud = 460800\nconfigure = { attempts = 1, timeout_ms = 10 }"
+        )
+    );
+    assert!(Config::parse(&both, "t.toml".as_ref(), "".as_ref()).is_ok());
     // Unknown keys and kinds are named by the TOML parser.
     let e = Config::parse(
         &TWO_DEVICES.replace("kind = \"xsens\"", "kind = \"novatel\""),

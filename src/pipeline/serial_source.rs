@@ -260,7 +260,7 @@ impl SerialInput {
         };
         match &mut d.driver {
             Driver::Ublox(u) => u.start(&mut log),
-            Driver::Xsens(x) => x.start(&log, now),
+            Driver::Xsens(x) => x.start(&mut log, now),
         }
         self.collect_transmit(i, now);
     }

@@ -70,6 +70,13 @@ fn configuration_starts_when_the_port_opens_once_per_connection() {
     assert_eq!(sent(&mut input), [Command::GoToConfig]);
     input.port_opened(0, 3, t);
     assert!(sent(&mut input).is_empty());
+    // The runs cut short by each new connection are counted, by name and step.
+    let stats = &input.finish()[0].stats;
+    assert_eq!((stats.configured_ok, stats.configured_failed), (0, 2));
+    assert_eq!(
+        stats.config_errors,
+        ["ahrs: Xsens start-up interrupted at ReqDid by a new connection"; 2]
+    );
 }
 
 #[test]

@@ -111,6 +111,12 @@ impl UbloxDevice {
     }
 
     pub(super) fn start(&mut self, log: &mut DeviceLog<'_>) {
+        if let Some(c) = self.configurator.take() {
+            let (answered, keys) = c.progress();
+            log.config_failed(format_args!(
+                "u-blox configuration interrupted by a new connection after {answered} of {keys} keys"
+            ));
+        }
         let Some(rover) = &self.rover else {
             return;
         };

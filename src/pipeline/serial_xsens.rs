@@ -89,7 +89,14 @@ impl XsensDevice {
         *self.decoder.framing()
     }
 
-    pub(super) fn start(&mut self, log: &DeviceLog<'_>, now: Duration) {
+    pub(super) fn start(&mut self, log: &mut DeviceLog<'_>, now: Duration) {
+        // Every run ends counted, ok or failed: one cut short by a reconnect failed.
+        if let Some(s) = self.startup.take() {
+            log.config_failed(format_args!(
+                "Xsens start-up interrupted at {:?} by a new connection",
+                s.step()
+            ));
+        }
         if let Some(outputs) = self.outputs {
             tracing::info!(device = %log.name, "configuring the outputs: GoToConfig, ReqDID, SetOutputConfiguration, GoToMeasurement");
             self.startup = Some(Startup::new(outputs, self.policy, now));
