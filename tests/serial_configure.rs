@@ -648,11 +648,12 @@ fn a_refused_key_is_reported_not_taken_as_configured() {
         (g.configured_ok, g.configured_failed, g.config_rejected_keys),
         (0, 1, 1)
     );
-    assert_eq!(g.config_errors.len(), 1);
-    let e = &g.config_errors[0];
-    assert!(
-        e.starts_with("gnss: ") && e.contains("ACK-NAK") && e.contains("0x10730004"),
-        "{e}"
+    assert_eq!(
+        g.config_errors,
+        [
+            "gnss: u-blox CFG-VALSET refused (ACK-NAK) for 1 of 12 keys: \
+          Uart1InProtRtcm3x (0x10730004)"
+        ]
     );
     assert!(g.nav.fixes >= 5);
 }
@@ -720,13 +721,13 @@ fn devices_that_never_answer_time_out_by_name_and_are_still_read() {
         a.config_errors,
         ["ahrs: Xsens start-up: no ack for GoToConfig after 3 attempts"]
     );
-    assert_eq!(g.config_errors.len(), 1);
-    let e = &g.config_errors[0];
-    assert!(
-        e.starts_with("gnss: ")
-            && e.contains("0x10740001")
-            && e.contains("no ACK-ACK/ACK-NAK after 2 attempts"),
-        "{e}"
+    // Output protocols (6), rate (3), NAV-PVT: the first of 10 keys got no answer.
+    assert_eq!(
+        g.config_errors,
+        [
+            "gnss: u-blox CFG-VALSET key 1 of 10, Uart1OutProtUbx (0x10740001): \
+          no ACK-ACK/ACK-NAK after 2 attempts; later keys not sent"
+        ]
     );
     assert_eq!(a.framing_errors + a.data_errors, 0);
     assert!(a.nav.attitudes >= 50 && g.nav.fixes >= 5);

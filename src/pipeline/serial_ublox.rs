@@ -241,10 +241,10 @@ impl UbloxDevice {
                     FailReason::Nak => "ACK-NAK".to_owned(),
                 };
                 log.config_failed(format_args!(
-                    "u-blox CFG-VALSET of key {} ({} of {}): {why}; later keys not sent",
-                    key_name(&at),
+                    "u-blox CFG-VALSET key {} of {}, {}: {why}; later keys not sent",
                     c.progress().0 + 1,
-                    c.progress().1
+                    c.progress().1,
+                    key_name(&at)
                 ));
             }
         }
