@@ -4,8 +4,8 @@
 use std::time::Duration;
 
 use twinfuse_xsens::{
-    Decoder, Frame, FramingError, FramingStats, Inventory, Output, OutputConfiguration,
-    OutputSetting, Reply, Startup, StartupPolicy, xdi::DataId,
+    Decoder, FramingError, FramingStats, Inventory, Output, OutputConfiguration, OutputSetting,
+    Startup, StartupPolicy, xdi::DataId,
 };
 
 use crate::config::SerialDeviceConfig;
@@ -21,9 +21,8 @@ pub(super) struct XsensDevice {
     base_offset: u64,
     pub(super) nav: XsensNav,
     outputs: Option<OutputConfiguration>,
+    policy: StartupPolicy,
     startup: Option<Startup>,
-    /// A reply re-framed for the start-up machine, reused.
-    reply_frame: Vec<u8>,
     host_sigma_ns: i64,
 }
 
@@ -50,6 +49,20 @@ pub(super) fn outputs_of(
         })
 }
 
+/// The driver's timing unless the config sets attempts or the per-send timeout.
+fn policy_of(d: &SerialDeviceConfig) -> StartupPolicy {
+    let mut p = StartupPolicy::default();
+    if let Some(c) = &d.configure {
+        if let Some(a) = c.attempts {
+            p.attempts = u32::from(a);
+        }
+        if let Some(ms) = c.timeout_ms {
+            p.timeout = Duration::from_millis(u64::from(ms));
+        }
+    }
+    p
+}
+
 impl XsensDevice {
     pub(super) fn new(
         index: usize,
@@ -62,8 +75,8 @@ impl XsensDevice {
             base_offset: 0,
             nav: XsensNav::new(&d.name, mounting, host_sigma_ns),
             outputs: outputs_of(index, d)?,
+            policy: policy_of(d),
             startup: None,
-            reply_frame: Vec::with_capacity(256),
             host_sigma_ns,
         })
     }
@@ -76,10 +89,17 @@ impl XsensDevice {
         *self.decoder.framing()
     }
 
-    pub(super) fn start(&mut self, log: &DeviceLog<'_>, now: Duration) {
+    pub(super) fn start(&mut self, log: &mut DeviceLog<'_>, now: Duration) {
+        // Every run ends counted, ok or failed: one cut short by a reconnect failed.
+        if let Some(s) = self.startup.take() {
+            log.config_failed(format_args!(
+                "Xsens start-up interrupted at {:?} by a new connection",
+                s.step()
+            ));
+        }
         if let Some(outputs) = self.outputs {
             tracing::info!(device = %log.name, "configuring the outputs: GoToConfig, ReqDID, SetOutputConfiguration, GoToMeasurement");
-            self.startup = Some(Startup::new(outputs, StartupPolicy::default(), now));
+            self.startup = Some(Startup::new(outputs, self.policy, now));
         }
     }
 
@@ -115,7 +135,6 @@ impl XsensDevice {
             base_offset,
             nav,
             startup,
-            reply_frame,
             ..
         } = self;
         let base = *base_offset;
@@ -141,7 +160,7 @@ impl XsensDevice {
             }
             Output::Reply { reply, .. } => {
                 if let Some(s) = startup.as_mut() {
-                    feed_reply(s, reply, reply_frame, now);
+                    s.handle_reply(reply, now);
                 }
             }
             Output::Other {
@@ -204,10 +223,7 @@ impl XsensDevice {
                 log.stats.configured_ok += 1;
                 tracing::info!(device = %log.name, device_id = ?r.device_id, outputs = r.applied.settings().len(), sends = r.sends, "device configured");
             }
-            Some(Err(e)) => {
-                log.stats.configured_failed += 1;
-                tracing::warn!(device = %log.name, "device configuration failed: {e}");
-            }
+            Some(Err(e)) => log.config_failed(format_args!("Xsens start-up: {e}")),
         }
         self.startup = None;
     }
@@ -224,16 +240,5 @@ fn framing_error(base: u64, e: FramingError, log: &mut DeviceLog<'_>) {
             at,
             format_args!("{e} (connection offset; stream byte {at})"),
         );
-    }
-}
-
-/// The decoder parsed the reply already; the start-up machine takes frames, so the reply
-/// is framed again (rare: a handful per start-up).
-fn feed_reply(s: &mut Startup, reply: Reply, scratch: &mut Vec<u8>, now: Duration) {
-    scratch.clear();
-    if reply.emit(scratch).is_ok()
-        && let Ok(frame) = Frame::new_checked(&scratch[..])
-    {
-        s.handle_frame(&frame, now);
     }
 }
