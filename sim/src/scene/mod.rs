@@ -27,6 +27,13 @@ pub enum ObjectClass {
     Tree,
     Pedestrian,
     Car,
+    /// Rooftop garden furniture (roadside scenario).
+    Parapet,
+    Planter,
+    Bench,
+    Pergola,
+    /// The probe vehicle's body.
+    Vehicle,
 }
 
 /// The nearest surface a ray meets.

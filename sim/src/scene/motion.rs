@@ -76,16 +76,16 @@ impl Path {
                 yaw_rad: self.start_yaw,
             };
         }
-        // Segments are few (a handful per object), so a linear scan beats bookkeeping.
-        for (i, seg) in w.windows(2).enumerate() {
-            if t_s <= seg[1].t_s {
-                let f = (t_s - seg[0].t_s) / (seg[1].t_s - seg[0].t_s);
-                return PlanarPose {
-                    x: seg[0].x + f * (seg[1].x - seg[0].x),
-                    y: seg[0].y + f * (seg[1].y - seg[0].y),
-                    yaw_rad: self.seg_yaw[i],
-                };
-            }
+        // Binary search: a vehicle body sampled every few centimetres has thousands.
+        let i = w.partition_point(|p| p.t_s < t_s);
+        let seg = i.wrapping_sub(1);
+        if let (Some(a), Some(b), Some(&yaw_rad)) = (w.get(seg), w.get(i), self.seg_yaw.get(seg)) {
+            let f = (t_s - a.t_s) / (b.t_s - a.t_s);
+            return PlanarPose {
+                x: a.x + f * (b.x - a.x),
+                y: a.y + f * (b.y - a.y),
+                yaw_rad,
+            };
         }
         let last = w[w.len() - 1];
         // Past the last waypoint: stay there.

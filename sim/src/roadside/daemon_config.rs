@@ -1,0 +1,121 @@
+//! `roadside.toml`: the daemon configuration that replays a generated scenario, made from
+//! its facts so device addresses, ports and mountings cannot disagree with the captures.
+
+use nalgebra::Isometry3;
+
+use super::facts::{LivoxFacts, ScenarioFacts};
+use super::site::iso_of;
+
+pub const CONFIG_FILE: &str = "roadside.toml";
+pub const HOST_IP: &str = "192.168.1.50";
+
+/// `xyz` and `rpy_deg` of a pose, as the daemon's `extrinsic` takes them.
+fn extrinsic(iso: &Isometry3<f64>) -> String {
+    let t = iso.translation.vector;
+    let (r, p, y) = iso.rotation.euler_angles();
+    format!(
+        "{{ xyz = [{:?}, {:?}, {:?}], rpy_deg = [{:?}, {:?}, {:?}] }}",
+        t.x,
+        t.y,
+        t.z,
+        r.to_degrees(),
+        p.to_degrees(),
+        y.to_degrees()
+    )
+}
+
+fn livox_sensor(
+    name: &str,
+    l: &LivoxFacts,
+    cmd_port: u16,
+    mount: &Isometry3<f64>,
+    period_ms: f64,
+) -> String {
+    format!(
+        r#"[[sensor]]
+name = "{name}"
+kind = "livox"
+ptp_timescale = "tai"
+extrinsic = {extrinsic}
+[sensor.livox]
+model = "{model}"
+broadcast_code = "{code}"
+ip = "{ip}"
+host_ip = "{HOST_IP}"
+data_port = {port}
+cmd_port = {cmd_port}
+frame_period_ms = {period_ms:?}
+
+"#,
+        extrinsic = extrinsic(mount),
+        model = l.model,
+        code = l.broadcast_code,
+        ip = l.device_ip,
+        port = l.host_data_port,
+    )
+}
+
+pub fn config_text(f: &ScenarioFacts) -> String {
+    let period_ms = f.frame_period_ns as f64 * 1e-6;
+    let p = &f.probe;
+    let [ax, ay, az] = p.antenna_in_vehicle_m;
+    let mut s = format!(
+        "# Replay of the simulated roadside scenario \"{}\" (seed {}):\n\
+         #   twinfuse replay --config roadside.toml {} {} \\\n\
+         #       --serial gnss={} --serial ahrs={}\n\
+         # The fixed AVIA's extrinsic is its pose in the world frame (local ENU at\n\
+         # {:.6} N {:.6} E); the probe's are its mountings on the vehicle.\n\n\
+         [daemon]\nrate_hz = 100.0\n\n",
+        f.name,
+        f.seed,
+        f.fixed.lidar.capture,
+        p.lidar.capture,
+        p.gnss_log,
+        p.ahrs_log,
+        f.world_origin.lat_deg,
+        f.world_origin.lon_deg,
+    );
+    s += &livox_sensor(
+        "fixed",
+        &f.fixed.lidar,
+        55501,
+        &iso_of(&f.fixed.pose_world),
+        period_ms,
+    );
+    s += &livox_sensor(
+        "probe",
+        &p.lidar,
+        55502,
+        &iso_of(&p.lidar_to_vehicle),
+        period_ms,
+    );
+    s += &format!(
+        r#"[[serial]]
+name = "gnss"
+kind = "ublox"
+path = "/dev/ttyGNSS"
+baud = 460800
+lever_arm = [{ax:?}, {ay:?}, {az:?}]
+
+[[serial]]
+name = "ahrs"
+kind = "xsens"
+path = "/dev/ttyAHRS"
+baud = 921600
+extrinsic = {ahrs}
+
+[[sink]]
+path = "out/points"
+input = "points"
+formats = ["pcd"]
+
+[[sink]]
+path = "out/nav"
+input = "nav"
+formats = ["jsonl"]
+queue = 4096
+"#,
+        ahrs = extrinsic(&iso_of(&p.ahrs_to_vehicle)),
+    );
+    s
+}
