@@ -87,7 +87,8 @@ enum Command {
     /// The built-in demo: simulated dual OS1-32 on a car, live over loopback, fused frames
     /// into ./demo-out.
     Demo(demo::DemoArgs),
-    /// Write a simulated capture (pcap + metadata + ground truth) of the demo scene.
+    /// Write a simulated capture (pcap + metadata + ground truth) of the demo scene, or with
+    /// --scenario a roadside scenario directory.
     Sim(demo::SimArgs),
     /// Convert JGD2011 `lat,lon,h` lines on stdin to Japan Plane Rectangular CS
     /// `X_north,Y_east,h` on stdout (degrees, metres, ellipsoidal height).

@@ -8,6 +8,7 @@ use clap::{Args, ValueEnum};
 
 use twinfuse::config::FillChoice;
 use twinfuse::demo::{DemoOptions, run_demo};
+use twinfuse_sim::roadside::{RoadsideOptions, generate};
 use twinfuse_sim::{SimConfig, write_pcap};
 
 use super::run::live_summary;
@@ -35,14 +36,32 @@ pub struct DemoArgs {
     fill: Fill,
 }
 
+/// A scenario other than the dual-OS1 demo drive.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Scenario {
+    /// Issue 7's roadside site: fixed AVIA, probe HORIZON + ZED-F9P + MTi-G-710 in a garden.
+    Roadside,
+    /// The same on an open flat roof, where registration is degenerate.
+    RoadsideFeaturePoor,
+}
+
 #[derive(Args, Debug)]
 pub struct SimArgs {
     /// The pcap to write; metadata (<stem>.<sensor>.json) and truth (<stem>.truth.json)
-    /// are written beside it.
+    /// are written beside it. With --scenario: the directory to write the scenario into.
     #[arg(long)]
     out: PathBuf,
     #[arg(long, default_value_t = 2.0)]
     seconds: f64,
+    /// Write this scenario's directory (captures, logs, facts, truth, roadside.toml).
+    #[arg(long, value_enum)]
+    scenario: Option<Scenario>,
+    /// Seed of the scenario's noise, passers-by and clock offset.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The mobile clock's offset in ms (default: drawn from the seed within +-100 ms).
+    #[arg(long, allow_negative_numbers = true)]
+    clock_offset_ms: Option<f64>,
 }
 
 pub fn cmd_demo(a: &DemoArgs) -> Result<()> {
@@ -83,6 +102,9 @@ pub fn cmd_demo(a: &DemoArgs) -> Result<()> {
 }
 
 pub fn cmd_sim(a: &SimArgs) -> Result<()> {
+    if let Some(scenario) = a.scenario {
+        return cmd_sim_scenario(a, scenario);
+    }
     let truth = write_pcap(SimConfig::dual_os1_32_demo(), a.seconds, &a.out)
         .with_context(|| format!("writing {}", a.out.display()))?;
     for s in &truth.sensors {
@@ -94,5 +116,40 @@ pub fn cmd_sim(a: &SimArgs) -> Result<()> {
         );
     }
     println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn cmd_sim_scenario(a: &SimArgs, scenario: Scenario) -> Result<()> {
+    let mut opts = RoadsideOptions::new(a.seed, a.seconds);
+    opts.feature_poor = matches!(scenario, Scenario::RoadsideFeaturePoor);
+    opts.clock_offset_ns = a.clock_offset_ms.map(|ms| (ms * 1e6).round() as i64);
+    let f = generate(&opts, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    println!(
+        "{}: seed {}, {} s, mobile clock offset {:.3} ms",
+        f.name,
+        f.seed,
+        f.duration_s,
+        f.probe.clock_offset_ns as f64 * 1e-6
+    );
+    println!(
+        "fixed AVIA at {:.7} N {:.7} E h {:.3} m, heading {:.2} pitch {:.2} roll {:.2} deg",
+        f.fixed.position.lat_deg,
+        f.fixed.position.lon_deg,
+        f.fixed.position.h_m,
+        f.fixed.heading_deg,
+        f.fixed.pitch_deg,
+        f.fixed.roll_deg
+    );
+    println!(
+        "wrote {}/ ({}, {}, {}, {}, {}, {}, {})",
+        a.out.display(),
+        f.fixed.lidar.capture,
+        f.probe.lidar.capture,
+        f.probe.gnss_log,
+        f.probe.ahrs_log,
+        twinfuse_sim::roadside::FACTS_FILE,
+        twinfuse_sim::roadside::TRUTH_FILE,
+        twinfuse_sim::roadside::CONFIG_FILE
+    );
     Ok(())
 }

@@ -1,0 +1,140 @@
+//! The simulated roadside scenario through the daemon's replay: the generated
+//! `roadside.toml` with both Livox captures and both serial logs decodes with zero errors
+//! into as many frames per Livox sensor as the scenario has, and nav records from both
+//! serial devices. Generated on the spot, so this always runs.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+use twinfuse::config::Config;
+use twinfuse::pipeline::serial_replay::{LOG_CHUNK, feed_serial_logs, parse_serial_arg};
+use twinfuse::pipeline::{ReplayOptions, add_sinks, build_processor, load_sensors, replay};
+use twinfuse_sim::livox::POINT_INTERVAL_NS;
+use twinfuse_sim::roadside::{
+    CONFIG_FILE, ProbeFrameTruth, RoadsideOptions, ScenarioFacts, TRUTH_FILE, generate,
+};
+
+/// Frame indices the fixed AVIA's stamps (true TAI) fall in; the simulator's own truth
+/// only covers the mobile frames.
+fn fixed_frames(f: &ScenarioFacts) -> usize {
+    let samples = (f.duration_s * 1e9) as u64 / POINT_INTERVAL_NS / 96 * 96;
+    let first = f.start_tai_ns.div_euclid(f.frame_period_ns);
+    let last =
+        (f.start_tai_ns + ((samples - 1) * POINT_INTERVAL_NS) as i64).div_euclid(f.frame_period_ns);
+    (last - first + 1) as usize
+}
+
+fn run(dir: &Path, f: &ScenarioFacts) {
+    let cfg = Config::load(&dir.join(CONFIG_FILE)).unwrap();
+    let setups = load_sensors(&cfg, false).unwrap();
+    let mut processor = build_processor(&cfg, &setups).unwrap();
+    add_sinks(&cfg, &mut processor).unwrap();
+    let names: Vec<&str> = cfg.serial.iter().map(|s| s.name.as_str()).collect();
+    let logs = [
+        format!("gnss={}", dir.join(&f.probe.gnss_log).display()),
+        format!("ahrs={}", dir.join(&f.probe.ahrs_log).display()),
+    ]
+    .iter()
+    .map(|a| parse_serial_arg(a, &names).unwrap())
+    .collect::<Vec<_>>();
+    feed_serial_logs(&mut processor, &logs, LOG_CHUNK).unwrap();
+    let captures = [
+        dir.join(&f.fixed.lidar.capture),
+        dir.join(&f.probe.lidar.capture),
+    ];
+    let opts = ReplayOptions {
+        speed: None,
+        progress: false,
+        queue_capacity: cfg.daemon.queue_capacity,
+    };
+    let report = replay(processor, &captures, cfg.daemon.rate_hz, &opts);
+    assert!(report.errors.is_empty(), "{:?}", report.errors);
+    let s = &report.summary;
+    assert_eq!(s.unrouted, 0);
+
+    let truth: Vec<ProbeFrameTruth> = std::fs::read_to_string(dir.join(TRUTH_FILE))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let packets = (f.duration_s * 1e9) as u64 / POINT_INTERVAL_NS / 96;
+    for (name, frames) in [("fixed", fixed_frames(f)), ("probe", truth.len())] {
+        let l = s.livox.iter().find(|l| l.name == name).unwrap();
+        assert_eq!(l.decode.errors.total(), 0, "{name}: {:?}", l.errors);
+        assert!(l.errors.is_empty(), "{name}: {:?}", l.errors);
+        assert_eq!(l.unplaced_packets, 0, "{name}");
+        assert_eq!(l.decode.packets, packets, "{name}");
+        assert_eq!(l.frames.frames as usize, frames, "{name}");
+        assert_eq!(l.frames.late_points, 0, "{name}");
+    }
+    // The probe's points are the truth's points, frame for frame in total.
+    let probe = s.livox.iter().find(|l| l.name == "probe").unwrap();
+    let truth_points: u64 = truth
+        .iter()
+        .map(|t| t.static_points + t.dynamic_points)
+        .sum();
+    assert_eq!(probe.frames.points, truth_points);
+
+    let epochs = (f.duration_s * 10.0).round() as u64;
+    for (name, samples) in [("gnss", epochs), ("ahrs", epochs * 10)] {
+        let d = s.serial.iter().find(|d| d.name == name).unwrap();
+        let st = &d.stats;
+        assert_eq!(
+            (st.framing_errors, st.data_errors, st.message_errors),
+            (0, 0, 0),
+            "{name}: {:?}",
+            st.errors
+        );
+        assert_eq!(st.nav.samples, samples, "{name}");
+        assert_eq!(st.nav.unstamped, 0, "{name}");
+        assert_eq!(st.nav.stamped_gnss_time, samples, "{name}");
+    }
+    let gnss = &s
+        .serial
+        .iter()
+        .find(|d| d.name == "gnss")
+        .unwrap()
+        .stats
+        .nav;
+    assert_eq!((gnss.fixes, gnss.high_precision), (epochs, epochs));
+    let ahrs = &s
+        .serial
+        .iter()
+        .find(|d| d.name == "ahrs")
+        .unwrap()
+        .stats
+        .nav;
+    assert_eq!(
+        (ahrs.attitudes, ahrs.imu_samples),
+        (epochs * 10, epochs * 10)
+    );
+
+    // Nav records reached the nav sink from both devices.
+    let nav = std::fs::read_to_string(cfg.resolve(Path::new("out/nav/nav.jsonl"))).unwrap();
+    let devices: BTreeSet<String> = nav
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v["device"].as_str().unwrap().to_owned()
+        })
+        .collect();
+    assert_eq!(devices, ["ahrs".to_owned(), "gnss".to_owned()].into());
+}
+
+#[test]
+fn the_roadside_scenario_replays_with_zero_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = RoadsideOptions::new(21, 2.0);
+    opts.clock_offset_ns = Some(87_654_321);
+    let f = generate(&opts, dir.path()).unwrap();
+    run(dir.path(), &f);
+}
+
+#[test]
+fn the_feature_poor_variant_replays_with_zero_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = RoadsideOptions::new(22, 2.0);
+    opts.feature_poor = true;
+    let f = generate(&opts, dir.path()).unwrap();
+    run(dir.path(), &f);
+}
