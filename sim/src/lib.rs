@@ -5,7 +5,8 @@
 //! stamp them with their own [`clock`] and encode real packets with the driver crates;
 //! [`simulation::Simulation`] merges the streams lazily in host arrival order; [`output`]
 //! writes them to pcap or streams them over UDP; [`truth`] records what really happened;
-//! [`http_sensor`] fakes the Ouster HTTP configuration API.
+//! [`http_sensor`] fakes the Ouster HTTP configuration API; [`roadside`] writes issue 7's
+//! fixed-AVIA / probe-vehicle scenario (Livox, UBX and Xbus files plus truth) to a directory.
 //! Call order: `SimConfig` -> `Simulation::new` -> `packets()` / `truth()` -> output.
 
 pub mod clock;

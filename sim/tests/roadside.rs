@@ -355,7 +355,8 @@ fn three_seconds_generate_in_reasonable_time() {
     generate(&RoadsideOptions::new(5, 3.0), dir.path()).unwrap();
     let took = start.elapsed();
     eprintln!("3 s roadside scenario generated in {took:?}");
-    assert!(took.as_secs_f64() < 60.0, "{took:?}");
+    // About 1 s on a quiet 2-core machine (opt-level 1); room for a busy CI runner.
+    assert!(took.as_secs_f64() < 20.0, "{took:?}");
 }
 
 #[test]

@@ -44,3 +44,24 @@ pub fn gps_of_tai(tai_ns: i64) -> i64 {
 pub fn itow_ms_of_tai(tai_ns: i64) -> u32 {
     (gps_of_tai(tai_ns).rem_euclid(NS_PER_WEEK) / 1_000_000) as u32
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::roadside::site::START_TAI_NS;
+
+    #[test]
+    fn the_start_is_0300_utc_on_the_13th_and_its_gps_time_of_week() {
+        let c = civil_of_tai(START_TAI_NS).unwrap();
+        assert_eq!(
+            (c.year, c.month, c.day, c.hour, c.minute, c.second, c.nano),
+            (2026, 12, 13, 3, 0, 0, 0)
+        );
+        // Sunday 2026-12-13 starts a GPS week; GPS is 18 s ahead of UTC: 3 h + 18 s.
+        assert_eq!(itow_ms_of_tai(START_TAI_NS), (3 * 3600 + 18) * 1000);
+        assert_eq!(
+            itow_ms_of_tai(START_TAI_NS + 100_000_000),
+            (3 * 3600 + 18) * 1000 + 100
+        );
+    }
+}

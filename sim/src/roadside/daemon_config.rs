@@ -9,18 +9,25 @@ use super::site::iso_of;
 pub const CONFIG_FILE: &str = "roadside.toml";
 pub const HOST_IP: &str = "192.168.1.50";
 
+/// A value rounded to 1e-9 (nm, nano-degrees: far below any effect) so the file reads
+/// `20.0`, not the `20.000000000000004` of a quaternion round trip.
+fn num(v: f64) -> String {
+    let r = (v * 1e9).round() / 1e9;
+    format!("{:?}", if r == 0.0 { 0.0 } else { r })
+}
+
 /// `xyz` and `rpy_deg` of a pose, as the daemon's `extrinsic` takes them.
 fn extrinsic(iso: &Isometry3<f64>) -> String {
     let t = iso.translation.vector;
     let (r, p, y) = iso.rotation.euler_angles();
     format!(
-        "{{ xyz = [{:?}, {:?}, {:?}], rpy_deg = [{:?}, {:?}, {:?}] }}",
-        t.x,
-        t.y,
-        t.z,
-        r.to_degrees(),
-        p.to_degrees(),
-        y.to_degrees()
+        "{{ xyz = [{}, {}, {}], rpy_deg = [{}, {}, {}] }}",
+        num(t.x),
+        num(t.y),
+        num(t.z),
+        num(r.to_degrees()),
+        num(p.to_degrees()),
+        num(y.to_degrees())
     )
 }
 
@@ -58,7 +65,7 @@ frame_period_ms = {period_ms:?}
 pub fn config_text(f: &ScenarioFacts) -> String {
     let period_ms = f.frame_period_ns as f64 * 1e-6;
     let p = &f.probe;
-    let [ax, ay, az] = p.antenna_in_vehicle_m;
+    let [ax, ay, az] = p.antenna_in_vehicle_m.map(num);
     let mut s = format!(
         "# Replay of the simulated roadside scenario \"{}\" (seed {}):\n\
          #   twinfuse replay --config roadside.toml {} {} \\\n\
@@ -95,7 +102,7 @@ name = "gnss"
 kind = "ublox"
 path = "/dev/ttyGNSS"
 baud = 460800
-lever_arm = [{ax:?}, {ay:?}, {az:?}]
+lever_arm = [{ax}, {ay}, {az}]
 
 [[serial]]
 name = "ahrs"
@@ -118,4 +125,18 @@ queue = 4096
         ahrs = extrinsic(&iso_of(&p.ahrs_to_vehicle)),
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_read_as_written() {
+        assert_eq!(num(20.000000000000004), "20.0");
+        assert_eq!(num(-0.0), "0.0");
+        assert_eq!(num(1.6923377980788397e-15), "0.0");
+        assert_eq!(num(-13.5), "-13.5");
+        assert_eq!(num(0.61), "0.61");
+    }
 }

@@ -60,7 +60,7 @@ impl RoadsideOptions {
     pub fn clock_offset_ns(&self) -> i64 {
         self.clock_offset_ns.unwrap_or_else(|| {
             let span = (2 * MAX_CLOCK_OFFSET_NS + 1) as u64;
-            (mix_seed(self.seed, 0x4e54_50, 0) % span) as i64 - MAX_CLOCK_OFFSET_NS
+            (mix_seed(self.seed, 0x004e_5450, 0) % span) as i64 - MAX_CLOCK_OFFSET_NS
         })
     }
 

@@ -157,3 +157,24 @@ pub fn write_gnss(
     })?;
     Ok(n.max(0) as u64)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn high_precision_parts_add_up_and_stay_in_range() {
+        for deg in [35.681_236_123_4, 139.767_125_987_6, -0.000_000_049, 35.0] {
+            let (e7, hp) = split_e9(deg);
+            assert!((-99..=99).contains(&hp));
+            let back = f64::from(e7) * 1e-7 + f64::from(hp) * 1e-9;
+            assert!((back - deg).abs() < 0.6e-9, "{deg} -> {back}");
+        }
+        for m in [78.35, -3.21987, 0.00004] {
+            let (mm, hp) = split_e4(m);
+            assert!((-9..=9).contains(&hp));
+            let back = f64::from(mm) * 1e-3 + f64::from(hp) * 1e-4;
+            assert!((back - m).abs() < 0.6e-4, "{m} -> {back}");
+        }
+    }
+}

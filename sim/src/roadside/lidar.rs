@@ -87,7 +87,7 @@ pub fn write_livox(
         ..PcapHeader::default()
     };
     let mut writer = PcapWriter::with_header(BufWriter::new(file), header).map_err(pcap_err)?;
-    let mut rng = StdRng::seed_from_u64(mix_seed(run.seed, 0x4c49_4441_52, run.stream));
+    let mut rng = StdRng::seed_from_u64(mix_seed(run.seed, 0x004c_4944_4152, run.stream));
     let noise = Normal::new(0.0, RANGE_SIGMA_M).map_err(|e| SimError::Config {
         key: "range_sigma".into(),
         reason: e.to_string(),
@@ -114,10 +114,16 @@ pub fn write_livox(
         run.layout
             .scene
             .snapshot_into(first_ns as f64 * 1e-9, &mut snap);
+        // Poses at the packet's first and last sample, interpolated between: over 0.4 ms
+        // the chord of the vehicle's 4 m turn is 1e-8 m off the arc, and the trajectory
+        // is then evaluated twice per packet instead of 96 times.
+        let span = (SAMPLES_PER_PACKET - 1) as f64;
+        let pose_a = (run.pose)(first_ns as f64 * 1e-9);
+        let pose_b = (run.pose)((first_ns as f64 + span * POINT_INTERVAL_NS as f64) * 1e-9);
         for (j, r) in returns.iter_mut().enumerate() {
             let i = first + j as u64;
             let t_ns = (i * POINT_INTERVAL_NS) as i64;
-            let pose = (run.pose)(t_ns as f64 * 1e-9);
+            let pose = pose_a.lerp_slerp(&pose_b, j as f64 / span);
             let dir_s = run.pattern.direction(i);
             let ray = Ray::new((pose * Point3::origin()).coords, pose.rotation * dir_s);
             *r = match run.layout.scene.cast_in(&snap, &ray, MAX_RANGE_M) {
