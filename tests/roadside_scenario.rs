@@ -5,13 +5,14 @@
 
 use std::collections::BTreeSet;
 use std::path::Path;
+use std::process::Command;
 
 use twinfuse::config::Config;
 use twinfuse::pipeline::serial_replay::{LOG_CHUNK, feed_serial_logs, parse_serial_arg};
 use twinfuse::pipeline::{ReplayOptions, add_sinks, build_processor, load_sensors, replay};
 use twinfuse_sim::livox::POINT_INTERVAL_NS;
 use twinfuse_sim::roadside::{
-    CONFIG_FILE, ProbeFrameTruth, RoadsideOptions, ScenarioFacts, TRUTH_FILE, generate,
+    CONFIG_FILE, FACTS_FILE, ProbeFrameTruth, RoadsideOptions, ScenarioFacts, TRUTH_FILE, generate,
 };
 
 /// Frame indices the fixed AVIA's stamps (true TAI) fall in; the simulator's own truth
@@ -130,11 +131,48 @@ fn the_roadside_scenario_replays_with_zero_errors() {
     run(dir.path(), &f);
 }
 
+/// The brief's command lines: `twinfuse sim --scenario ...` writes the directory and
+/// `twinfuse replay` with its config, both captures and both logs exits cleanly.
 #[test]
-fn the_feature_poor_variant_replays_with_zero_errors() {
+fn the_feature_poor_variant_from_the_cli_replays_with_zero_errors() {
     let dir = tempfile::tempdir().unwrap();
-    let mut opts = RoadsideOptions::new(22, 2.0);
-    opts.feature_poor = true;
-    let f = generate(&opts, dir.path()).unwrap();
-    run(dir.path(), &f);
+    let d = dir.path();
+    let exe = env!("CARGO_BIN_EXE_twinfuse");
+    let sim = Command::new(exe)
+        .args([
+            "sim",
+            "--scenario",
+            "roadside-feature-poor",
+            "--seconds",
+            "2",
+        ])
+        .args(["--seed", "22", "--clock-offset-ms", "-41.5", "--out"])
+        .arg(d)
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let f: ScenarioFacts =
+        serde_json::from_str(&std::fs::read_to_string(d.join(FACTS_FILE)).unwrap()).unwrap();
+    assert!(f.feature_poor);
+    assert_eq!((f.seed, f.probe.clock_offset_ns), (22, -41_500_000));
+    let replay = Command::new(exe)
+        .arg("replay")
+        .arg("--config")
+        .arg(d.join(CONFIG_FILE))
+        .arg(d.join("roadside.pcap"))
+        .arg(d.join("probe.pcap"))
+        .arg("--serial")
+        .arg(format!("gnss={}", d.join("probe.ubx").display()))
+        .arg("--serial")
+        .arg(format!("ahrs={}", d.join("probe.mtb").display()))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&replay.stderr);
+    assert!(replay.status.success(), "{stderr}");
+    assert!(!stderr.contains("error:"), "{stderr}");
+    run(d, &f);
 }
