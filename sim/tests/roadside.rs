@@ -299,6 +299,12 @@ fn the_mobile_lidar_sees_none_of_its_vehicle_and_the_fixed_one_sees_it_in_most_f
         let pose = iso_of(&f.fixed.pose_world);
         let seen = vehicle_points_per_frame(f, &fixed, |_| pose, 0);
         let frames_seeing = seen.values().filter(|&&n| n >= 20).count();
+        eprintln!(
+            "{}: fixed AVIA has >= 20 vehicle points in {frames_seeing} of {} frames, {} in all",
+            f.name,
+            seen.len(),
+            seen.values().sum::<u64>()
+        );
         assert!(
             frames_seeing * 10 >= seen.len() * 9,
             "{}: {frames_seeing} of {} frames",

@@ -128,7 +128,7 @@ pub fn generate(opts: &RoadsideOptions, dir: &Path) -> Result<ScenarioFacts, Sim
         .ok_or_else(|| config_err("scene", "a moving object's path has no waypoints"))?;
     let facts = facts(opts, offset, &site, &probe)?;
 
-    let (_fixed, probe_stream) = stream_lidars(opts, offset, &layout, &probe, dir)?;
+    let probe_stream = stream_lidars(opts, offset, &layout, &probe, dir)?;
     gnss::write_gnss(
         &probe,
         &site,
@@ -214,14 +214,15 @@ fn facts(
     })
 }
 
-/// Both LiDARs at once (each has its own noise stream, so the order does not matter).
+/// Both LiDARs at once (each has its own noise stream, so the order does not matter);
+/// returns the probe's frame counts, which the truth is made of.
 fn stream_lidars(
     opts: &RoadsideOptions,
     offset: i64,
     layout: &Layout,
     probe: &Probe,
     dir: &Path,
-) -> Result<(StreamSummary, StreamSummary), SimError> {
+) -> Result<StreamSummary, SimError> {
     let fixed_at = fixed_pose();
     let fixed_fn = move |_t: f64| -> Isometry3<f64> { fixed_at };
     let probe_fn = |t: f64| probe.lidar_pose(t);
@@ -252,8 +253,8 @@ fn stream_lidars(
         let m = write_livox(&mobile, FRAME_PERIOD_NS, &dir.join(PROBE_CAPTURE));
         (f.join(), m)
     });
-    let a = a.map_err(|_| config_err("fixed", "the fixed scanner's thread panicked"))??;
-    Ok((a, b?))
+    a.map_err(|_| config_err("fixed", "the fixed scanner's thread panicked"))??;
+    b
 }
 
 fn write_truth(
@@ -264,6 +265,8 @@ fn write_truth(
     path: &Path,
 ) -> Result<(), SimError> {
     let mut out = Vec::new();
+    // A frame exists once a return falls in it, as in the daemon's gatherer, so the lines
+    // and the daemon's frames of the probe correspond one to one, first partial one included.
     for (seq, (&index, counts)) in stream.frames.iter().enumerate() {
         let t_stamped = index * FRAME_PERIOD_NS;
         let t_true = t_stamped - offset;

@@ -56,8 +56,6 @@ pub struct LivoxRun<'a> {
 pub struct FrameCounts {
     pub static_points: u64,
     pub dynamic_points: u64,
-    /// Of the dynamic ones, those on the probe vehicle's body.
-    pub vehicle_points: u64,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -133,9 +131,6 @@ pub fn write_livox(
                         .frames
                         .entry((stamp0 + t_ns).div_euclid(period_ns))
                         .or_default();
-                    if hit.object_id == run.layout.vehicle_id {
-                        counts.vehicle_points += 1;
-                    }
                     if run.layout.is_dynamic(hit.object_id) {
                         counts.dynamic_points += 1;
                     } else {
