@@ -247,3 +247,42 @@ fn walkers(seed: u64, seconds: f64) -> Vec<Option<MovingBox>> {
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn three_to_six_walkers_keep_off_the_vehicles_loop() {
+        let probe = Probe::new(20.0);
+        for seed in 0..20 {
+            let g = build(false, seed, 20.0, &probe).unwrap();
+            assert!((3..=6).contains(&g.walker_ids.len()), "seed {seed}");
+            for m in g
+                .scene
+                .movers()
+                .iter()
+                .filter(|m| g.walker_ids.contains(&m.id))
+            {
+                for w in m.body.path.waypoints() {
+                    // The loop's swept area, with the walker's and the body's half sizes.
+                    assert!(w.x.abs() > 10.4 || w.y.abs() > 5.3, "seed {seed}: {w:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_open_roof_holds_only_its_parapet_and_the_vehicle() {
+        let g = build(true, 1, 2.0, &Probe::new(2.0)).unwrap();
+        assert!(g.walker_ids.is_empty());
+        assert_eq!(g.scene.movers().len(), 1);
+        assert!(
+            g.scene
+                .statics()
+                .iter()
+                .all(|o| o.class == ObjectClass::Parapet)
+        );
+        assert!(g.is_dynamic(g.vehicle_id));
+    }
+}
