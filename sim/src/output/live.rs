@@ -162,6 +162,9 @@ impl LiveStreamer {
                 }
             }
         }
+        // The producer also watches `stop`: when it saw it first, the packets simply ran
+        // out, and the run was still stopped rather than finished.
+        report.stopped |= stop.load(Ordering::Relaxed);
         report.wall_s = start.elapsed().as_secs_f64();
         Ok(report)
     }
