@@ -14,7 +14,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use nalgebra::UnitQuaternion;
-use serialport::{SerialPort, TTYPort};
+use serialport::TTYPort;
 use twinfuse::config::Config;
 use twinfuse::nav::{NavData, NavRecord};
 use twinfuse::pipeline::live::start_live_with;
@@ -24,27 +24,11 @@ use twinfuse_xsens::{
     emit_mtdata2, xdi::DataId,
 };
 
+#[path = "common/pty.rs"]
+mod pty;
+use pty::{plug, wait_for};
+
 const WAIT_S: u64 = 20;
-
-fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !cond() {
-        assert!(
-            start.elapsed() < Duration::from_secs(WAIT_S),
-            "timed out waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// A pty whose slave is reachable at `link`.
-fn plug(link: &Path) -> (TTYPort, TTYPort) {
-    let (mut master, slave) = TTYPort::pair().unwrap();
-    master.set_timeout(Duration::from_millis(10)).unwrap();
-    let _ = std::fs::remove_file(link);
-    std::os::unix::fs::symlink(slave.name().unwrap(), link).unwrap();
-    (master, slave)
-}
 
 fn unix_now() -> Duration {
     SystemTime::now().duration_since(UNIX_EPOCH).unwrap()
@@ -480,8 +464,8 @@ fn devices_are_configured_before_they_stream_and_again_after_a_replug() {
         ahrs: Some(AHRS_CONFIGURE),
     };
     let (cfg, gnss_link, ahrs_link) = config(dir.path(), &devices);
-    let (gnss_master, _gnss_slave) = plug(&gnss_link);
-    let (ahrs_master, ahrs_slave) = plug(&ahrs_link);
+    let (gnss_master, _gnss_slave) = plug(&gnss_link, Duration::from_millis(10));
+    let (ahrs_master, ahrs_slave) = plug(&ahrs_link, Duration::from_millis(10));
     let (stop_gnss, stop_ahrs) = (Arc::default(), Arc::new(AtomicBool::new(false)));
     let f9p_seen = Arc::new(Mutex::new(F9pSeen::default()));
     let keys = expected_keys(true);
@@ -509,14 +493,18 @@ fn devices_are_configured_before_they_stream_and_again_after_a_replug() {
     })
     .unwrap();
 
-    wait_for("the MTi to stream", || {
+    wait_for("the MTi to stream", WAIT_S, || {
         mti_seen.lock().unwrap().streamed >= 50
     });
-    wait_for("the F9P to stream", || f9p_seen.lock().unwrap().epochs >= 5);
-    wait_for("attitudes from the MTi", || {
+    wait_for("the F9P to stream", WAIT_S, || {
+        f9p_seen.lock().unwrap().epochs >= 5
+    });
+    wait_for("attitudes from the MTi", WAIT_S, || {
         count(&records, is_attitude) >= 50
     });
-    wait_for("fixes from the F9P", || count(&records, is_fix) >= 5);
+    wait_for("fixes from the F9P", WAIT_S, || {
+        count(&records, is_fix) >= 5
+    });
     assert_eq!(
         distinct_in_order(&mti_seen.lock().unwrap().commands),
         configuration_sequence()
@@ -541,7 +529,7 @@ fn devices_are_configured_before_they_stream_and_again_after_a_replug() {
     std::fs::remove_file(&ahrs_link).unwrap();
     std::thread::sleep(Duration::from_millis(300));
     let attitudes_before = count(&records, is_attitude);
-    let (ahrs_master, _ahrs_slave) = plug(&ahrs_link);
+    let (ahrs_master, _ahrs_slave) = plug(&ahrs_link, Duration::from_millis(10));
     let stop = Arc::new(AtomicBool::new(false));
     let mti_seen2 = Arc::new(Mutex::new(MtiSeen::default()));
     let ahrs = mti(
@@ -550,10 +538,10 @@ fn devices_are_configured_before_they_stream_and_again_after_a_replug() {
         mti_seen2.clone(),
         stop.clone(),
     );
-    wait_for("the replugged MTi to stream", || {
+    wait_for("the replugged MTi to stream", WAIT_S, || {
         mti_seen2.lock().unwrap().streamed >= 50
     });
-    wait_for("attitudes after the replug", || {
+    wait_for("attitudes after the replug", WAIT_S, || {
         count(&records, is_attitude) >= attitudes_before + 50
     });
     assert_eq!(
@@ -610,7 +598,7 @@ fn a_refused_key_is_reported_not_taken_as_configured() {
         ahrs: None,
     };
     let (cfg, gnss_link, _) = config(dir.path(), &devices);
-    let (gnss_master, _gnss_slave) = plug(&gnss_link);
+    let (gnss_master, _gnss_slave) = plug(&gnss_link, Duration::from_millis(10));
     let stop = Arc::new(AtomicBool::new(false));
     let seen = Arc::new(Mutex::new(F9pSeen::default()));
     let keys = expected_keys(true);
@@ -631,7 +619,7 @@ fn a_refused_key_is_reported_not_taken_as_configured() {
         p.on_nav(move |rec| r.lock().unwrap().push(rec.clone()))
     })
     .unwrap();
-    wait_for("fixes after the configuration", || {
+    wait_for("fixes after the configuration", WAIT_S, || {
         count(&records, is_fix) >= 5
     });
     stop.store(true, Ordering::Relaxed);
@@ -668,8 +656,8 @@ fn devices_that_never_answer_time_out_by_name_and_are_still_read() {
         ),
     };
     let (cfg, gnss_link, ahrs_link) = config(dir.path(), &devices);
-    let (gnss_master, _gnss_slave) = plug(&gnss_link);
-    let (ahrs_master, _ahrs_slave) = plug(&ahrs_link);
+    let (gnss_master, _gnss_slave) = plug(&gnss_link, Duration::from_millis(10));
+    let (ahrs_master, _ahrs_slave) = plug(&ahrs_link, Duration::from_millis(10));
     let stop = Arc::new(AtomicBool::new(false));
     let f9p_seen = Arc::new(Mutex::new(F9pSeen::default()));
     let gnss = f9p(gnss_master, F9pMode::Silent, f9p_seen.clone(), stop.clone());
@@ -683,19 +671,19 @@ fn devices_that_never_answer_time_out_by_name_and_are_still_read() {
     .unwrap();
 
     // Every attempt went out; then the daemon gave up (no further command) ...
-    wait_for("3 GoToConfig", || {
+    wait_for("3 GoToConfig", WAIT_S, || {
         mti_seen.lock().unwrap().commands.len() >= 3
     });
-    wait_for("2 CFG-VALSET", || {
+    wait_for("2 CFG-VALSET", WAIT_S, || {
         f9p_seen.lock().unwrap().valsets.len() >= 2
     });
     std::thread::sleep(Duration::from_secs(2));
     // ... and kept reading: records still arrive after the give-up.
     let (attitudes, fixes) = (count(&records, is_attitude), count(&records, is_fix));
-    wait_for("attitudes after the timeout", || {
+    wait_for("attitudes after the timeout", WAIT_S, || {
         count(&records, is_attitude) >= attitudes + 50
     });
-    wait_for("fixes after the timeout", || {
+    wait_for("fixes after the timeout", WAIT_S, || {
         count(&records, is_fix) >= fixes + 5
     });
     stop.store(true, Ordering::Relaxed);

@@ -7,33 +7,17 @@
 use std::io::Write;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use serialport::{SerialPort, TTYPort};
+use serialport::TTYPort;
 use twinfuse::config::Config;
 use twinfuse::nav::{NavData, NavRecord};
 use twinfuse::pipeline::live::start_live_with;
 use twinfuse_xsens::{Reals, Sample, UtcTime, emit_mtdata2, xdi::DataId};
 
-fn wait_for(what: &str, secs: u64, mut cond: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !cond() {
-        assert!(
-            start.elapsed() < Duration::from_secs(secs),
-            "timed out waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// A pty whose slave is reachable at `link`.
-fn plug(link: &Path) -> (TTYPort, TTYPort) {
-    let (mut master, slave) = TTYPort::pair().unwrap();
-    master.set_timeout(Duration::from_millis(20)).unwrap();
-    let _ = std::fs::remove_file(link);
-    std::os::unix::fs::symlink(slave.name().unwrap(), link).unwrap();
-    (master, slave)
-}
+#[path = "common/pty.rs"]
+mod pty;
+use pty::{plug, wait_for};
 
 /// An MTData2 log of `n` samples 10 ms apart starting at `t0_unix_s` (UTC valid, quaternion).
 fn ahrs_log(t0_unix_s: u64, first_counter: u16, n: u16) -> Vec<u8> {
@@ -117,8 +101,10 @@ fn serial_logs_played_into_ptys_are_read_and_survive_an_unplug() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = config(dir.path(), gnss_log.is_some());
     let ahrs_link = dir.path().join("ttyAHRS");
-    let (mut ahrs, ahrs_slave) = plug(&ahrs_link);
-    let gnss = gnss_log.as_ref().map(|_| plug(&dir.path().join("ttyGNSS")));
+    let (mut ahrs, ahrs_slave) = plug(&ahrs_link, Duration::from_millis(20));
+    let gnss = gnss_log
+        .as_ref()
+        .map(|_| plug(&dir.path().join("ttyGNSS"), Duration::from_millis(20)));
 
     let records: Arc<Mutex<Vec<NavRecord>>> = Arc::default();
     let r = records.clone();
@@ -159,7 +145,7 @@ fn serial_logs_played_into_ptys_are_read_and_survive_an_unplug() {
     drop(ahrs_slave);
     std::fs::remove_file(&ahrs_link).unwrap();
     std::thread::sleep(Duration::from_millis(300));
-    let (mut ahrs, _ahrs_slave) = plug(&ahrs_link);
+    let (mut ahrs, _ahrs_slave) = plug(&ahrs_link, Duration::from_millis(20));
     std::thread::sleep(Duration::from_millis(400));
     play(&mut ahrs, &ahrs_log(now + 1, 60, 60));
     wait_for("attitudes after the reconnect", 20, || attitudes() >= 120);
