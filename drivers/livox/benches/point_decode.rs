@@ -1,6 +1,7 @@
 //! Livox point-packet decode: the 556 type-2 packets (53 376 points) of the real Tele-15
-//! capture, already in RAM, decoded by `PointDecoder` into one reused `PointBuffer` (x, y, z,
-//! reflectivity, tag, echo, line, time per point). Baseline: memcpy of the same packet bytes.
+//! capture, already in RAM, decoded by `PointDecoder` as the daemon's `LivoxSource` does it:
+//! one reused `PointBuffer` cleared before each packet (x, y, z, reflectivity, tag, echo,
+//! line, time per point). Baseline: memcpy of the same packet bytes.
 //! Both report Throughput::Elements(points) so criterion's points/s figures compare directly.
 //!
 //! Data: $TWINFUSE_SHARED_DATA/livox (default ../shared/data relative to the repo); if the
@@ -63,14 +64,17 @@ fn bench(c: &mut Criterion) {
     group.throughput(Throughput::Elements(points));
 
     let mut dec = PointDecoder::new(DeviceType::Tele15, IntervalSource::Estimated);
-    let mut buf = PointBuffer::with_capacity(points as usize);
+    // The daemon's buffer: one packet's returns at most, cleared per packet.
+    let mut buf = PointBuffer::with_capacity(128);
     group.bench_function("decode_tele15_556_packets", |b| {
         b.iter(|| {
-            buf.clear();
+            let mut returns = 0;
             for p in &packets {
+                buf.clear();
                 let _ = black_box(dec.decode(black_box(p), &mut buf));
+                returns += black_box(&buf).len();
             }
-            black_box(buf.len())
+            returns
         })
     });
 

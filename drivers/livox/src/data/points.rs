@@ -95,10 +95,38 @@ pub(crate) struct Spread {
     pub lines: u8,
 }
 
-impl Spread {
-    #[inline(always)]
-    fn time(&self, sample: usize) -> u64 {
-        self.base_ns + (sample as u64 * self.interval_ps) / 1000
+/// The new rows of every column after [`PointBuffer::grow`], written in one pass each.
+struct Tail<'a> {
+    x: &'a mut [f32],
+    y: &'a mut [f32],
+    z: &'a mut [f32],
+    reflectivity: &'a mut [u8],
+    tag: &'a mut [u8],
+    echo: &'a mut [u8],
+    line: &'a mut [u8],
+    time_ns: &'a mut [u64],
+}
+
+impl PointBuffer {
+    /// Adds `n` zeroed rows and hands them out as slices: the kernels then write with
+    /// iterator zips, no per-point capacity or bounds checks, and a reused buffer does not
+    /// reallocate. The zero fill is a memset of a few hundred bytes per packet.
+    fn grow(&mut self, n: usize) -> Tail<'_> {
+        let start = self.len();
+        fn tail<T: Copy + Default>(v: &mut Vec<T>, start: usize, n: usize) -> &mut [T] {
+            v.resize(start + n, T::default());
+            v.get_mut(start..).unwrap_or_default()
+        }
+        Tail {
+            x: tail(&mut self.x_mm, start, n),
+            y: tail(&mut self.y_mm, start, n),
+            z: tail(&mut self.z_mm, start, n),
+            reflectivity: tail(&mut self.reflectivity, start, n),
+            tag: tail(&mut self.tag, start, n),
+            echo: tail(&mut self.echo, start, n),
+            line: tail(&mut self.line, start, n),
+            time_ns: tail(&mut self.time_ns, start, n),
+        }
     }
 }
 
@@ -124,59 +152,134 @@ pub(crate) fn append(
         (false, false) => cartesian::<13, 1, false>(payload, spread, out),
         (false, true) => match layout.echoes {
             1 => cartesian::<14, 1, true>(payload, spread, out),
-            2 => cartesian::<14, 2, true>(payload, spread, out),
-            _ => cartesian::<14, 3, true>(payload, spread, out),
+            2 => cartesian::<28, 2, true>(payload, spread, out),
+            _ => cartesian::<42, 3, true>(payload, spread, out),
         },
         (true, false) => spherical_single::<9, false>(payload, spread, out),
         (true, true) => match layout.echoes {
             1 => spherical_single::<10, true>(payload, spread, out),
-            2 => spherical_multi::<2>(payload, spread, out),
-            _ => spherical_multi::<3>(payload, spread, out),
+            2 => spherical_multi::<16, 2>(payload, spread, out),
+            _ => spherical_multi::<22, 3>(payload, spread, out),
         },
     }
 }
 
-/// Cartesian types: every return is a contiguous block of `B` bytes (x, y, z, refl[, tag]),
-/// `R` blocks per sample. Each column is one pass over the fixed-size blocks; the iterators
-/// have an exact length, so `extend` writes straight into the reserved space with no
-/// per-point capacity or bounds checks. Returns the empty returns seen.
-fn cartesian<const B: usize, const R: usize, const TAG: bool>(
+/// Cartesian types: a sample of `S` bytes holds `R` contiguous returns (x, y, z, refl[,
+/// tag]) of `S / R` bytes. The length was checked once per packet, so `as_chunks` gives
+/// fixed-size samples and one fused pass writes every column with constant offsets.
+fn cartesian<const S: usize, const R: usize, const TAG: bool>(
     payload: &[u8],
     spread: Spread,
     out: &mut PointBuffer,
 ) -> u64 {
-    let (blocks, _) = payload.as_chunks::<B>();
-    let n = blocks.len();
-    let word = |b: &[u8; B], o: usize| i32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
-    out.x_mm.extend(blocks.iter().map(|b| word(b, 0) as f32));
-    out.y_mm.extend(blocks.iter().map(|b| word(b, 4) as f32));
-    out.z_mm.extend(blocks.iter().map(|b| word(b, 8) as f32));
-    out.reflectivity.extend(blocks.iter().map(|b| b[12]));
-    if TAG {
-        out.tag.extend(blocks.iter().map(|b| b[B - 1]));
-    } else {
-        out.tag.extend(core::iter::repeat_n(0, n));
+    let (samples, _) = payload.as_chunks::<S>();
+    let n = samples.len() * R;
+    let t = out.grow(n);
+    let word = |b: &[u8; S], o: usize| i32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    let mut empty = 0u64;
+    let rows =
+        t.x.as_chunks_mut::<R>()
+            .0
+            .iter_mut()
+            .zip(t.y.as_chunks_mut::<R>().0)
+            .zip(t.z.as_chunks_mut::<R>().0)
+            .zip(t.reflectivity.as_chunks_mut::<R>().0)
+            .zip(t.tag.as_chunks_mut::<R>().0);
+    for (((((x, y), z), refl), tag), s) in rows.zip(samples) {
+        for e in 0..R {
+            let o = e * (S / R);
+            let (xi, yi, zi) = (word(s, o), word(s, o + 4), word(s, o + 8));
+            // i32 mm to f32: exact below 2^24 mm, the conversion the reference decode uses.
+            x[e] = xi as f32;
+            y[e] = yi as f32;
+            z[e] = zi as f32;
+            refl[e] = s[o + 12];
+            if TAG {
+                tag[e] = s[o + 13];
+            }
+            empty += u64::from((xi | yi | zi) == 0);
+        }
     }
-    let empty = blocks
-        .iter()
-        .filter(|b| (word(b, 0) | word(b, 4) | word(b, 8)) == 0)
-        .count();
-    sample_columns::<R>(n, spread, out);
-    empty as u64
+    sample_columns::<R>(spread, t.echo, t.line, t.time_ns);
+    empty
 }
 
-/// Echo, line and time columns for `n` returns of `R` per sample, each one exact-length pass.
-fn sample_columns<const R: usize>(n: usize, spread: Spread, out: &mut PointBuffer) {
-    out.echo.extend((0..n).map(|k| (k % R) as u8));
-    match spread.lines {
-        0 | 1 => out.line.extend(core::iter::repeat_n(0, n)),
-        // The 6-line models, with a constant divisor.
-        6 => out.line.extend((0..n).map(|k| (k / R % 6) as u8)),
-        l => out
-            .line
-            .extend((0..n).map(|k| (k / R % usize::from(l)) as u8)),
+/// Rows in the echo / line pattern tables: a multiple of every period `6 * R` (R = 1..=3)
+/// and of a full packet's returns, so most packets are one copy.
+const PATTERN_LEN: usize = 288;
+
+/// `k % R` and `k / R % 6` for k in 0..PATTERN_LEN, per R = 1..=3 (index R - 1).
+const ECHO: [[u8; PATTERN_LEN]; 3] = patterns(false);
+const LINE6: [[u8; PATTERN_LEN]; 3] = patterns(true);
+
+const fn patterns(line: bool) -> [[u8; PATTERN_LEN]; 3] {
+    let mut out = [[0u8; PATTERN_LEN]; 3];
+    let mut r = 0;
+    while r < 3 {
+        let mut k = 0;
+        while k < PATTERN_LEN {
+            out[r][k] = if line {
+                (k / (r + 1) % 6) as u8
+            } else {
+                (k % (r + 1)) as u8
+            };
+            k += 1;
+        }
+        r += 1;
     }
-    out.time_ns.extend((0..n).map(|k| spread.time(k / R)));
+    out
+}
+
+/// Copies a periodic `pattern` (its period divides its length) over `dst`.
+fn fill_periodic(dst: &mut [u8], pattern: &[u8; PATTERN_LEN]) {
+    for chunk in dst.chunks_mut(PATTERN_LEN) {
+        let len = chunk.len();
+        chunk.copy_from_slice(&pattern[..len]);
+    }
+}
+
+/// Echo, line and time columns for `R` returns per sample. Echo and line are copies of
+/// constant patterns (lines 1 and 6, the only SDK 1 line counts, else computed). Sample
+/// times are `base + floor(k * interval_ps / 1000)`, split so no 64-bit division is left.
+fn sample_columns<const R: usize>(
+    spread: Spread,
+    echo: &mut [u8],
+    line: &mut [u8],
+    time_ns: &mut [u64],
+) {
+    let r = R.clamp(1, 3);
+    if r > 1 {
+        fill_periodic(echo, &ECHO[r - 1]);
+    }
+    match spread.lines {
+        // Already zero.
+        0 | 1 => {}
+        6 => fill_periodic(line, &LINE6[r - 1]),
+        l => {
+            for (k, v) in line.iter_mut().enumerate() {
+                *v = (k / R % usize::from(l)) as u8;
+            }
+        }
+    }
+    let step_ns = spread.interval_ps / 1000;
+    let step_rem = spread.interval_ps % 1000;
+    let samples = time_ns.as_chunks_mut::<R>().0;
+    // floor(k * interval / 1000) = k * step_ns + floor(k * step_rem / 1000); the second term
+    // fits u32 for any packet below 4.29 M samples, and u32 division by a constant is a
+    // multiply, so the samples have no dependency on each other.
+    if let Ok(n) = u32::try_from(samples.len())
+        && n.checked_mul(1000).is_some()
+    {
+        let rem = step_rem as u32;
+        for (k, sample) in (0u32..).zip(samples) {
+            let offset = u64::from(k) * step_ns + u64::from(k * rem / 1000);
+            *sample = [spread.base_ns + offset; R];
+        }
+    } else {
+        for (k, sample) in (0u64..).zip(samples) {
+            *sample = [spread.base_ns + k * spread.interval_ps / 1000; R];
+        }
+    }
 }
 
 fn to_cartesian(depth_mm: u32, theta_cdeg: u16, phi_cdeg: u16) -> (f32, f32, f32) {
@@ -188,50 +291,59 @@ fn to_cartesian(depth_mm: u32, theta_cdeg: u16, phi_cdeg: u16) -> (f32, f32, f32
     ((r * st * cp) as f32, (r * st * sp) as f32, (r * ct) as f32)
 }
 
-fn push_point(out: &mut PointBuffer, xyz: (f32, f32, f32), refl: u8, tag: u8) {
-    out.x_mm.push(xyz.0);
-    out.y_mm.push(xyz.1);
-    out.z_mm.push(xyz.2);
-    out.reflectivity.push(refl);
-    out.tag.push(tag);
+/// One converted return into row `i` of the new rows.
+#[inline(always)]
+fn put(t: &mut Tail<'_>, i: usize, xyz: (f32, f32, f32), refl: u8, tag: u8) {
+    if let (Some(x), Some(y), Some(z), Some(r), Some(g)) = (
+        t.x.get_mut(i),
+        t.y.get_mut(i),
+        t.z.get_mut(i),
+        t.reflectivity.get_mut(i),
+        t.tag.get_mut(i),
+    ) {
+        (*x, *y, *z, *r, *g) = (xyz.0, xyz.1, xyz.2, refl, tag);
+    }
 }
 
 /// Types 1 and 3: depth u32, theta u16, phi u16, refl[, tag] per sample.
-fn spherical_single<const B: usize, const TAG: bool>(
+fn spherical_single<const S: usize, const TAG: bool>(
     payload: &[u8],
     spread: Spread,
     out: &mut PointBuffer,
 ) -> u64 {
-    let samples = payload.chunks_exact(B);
-    let n = samples.len();
+    let (samples, _) = payload.as_chunks::<S>();
+    let mut t = out.grow(samples.len());
     let mut empty = 0;
-    for s in samples {
+    for (i, s) in samples.iter().enumerate() {
         let depth = u32_at(s, 0);
         empty += u64::from(depth == 0);
         let xyz = to_cartesian(depth, u16_at(s, 4), u16_at(s, 6));
-        push_point(out, xyz, s[8], if TAG { s[9] } else { 0 });
+        put(&mut t, i, xyz, s[8], if TAG { s[9] } else { 0 });
     }
-    sample_columns::<1>(n, spread, out);
+    sample_columns::<1>(spread, t.echo, t.line, t.time_ns);
     empty
 }
 
-/// Types 5 and 8: theta, phi shared by `R` (depth u32, refl, tag) returns.
-fn spherical_multi<const R: usize>(payload: &[u8], spread: Spread, out: &mut PointBuffer) -> u64 {
-    let size = 4 + 6 * R;
-    let samples = payload.chunks_exact(size);
-    let n = samples.len() * R;
+/// Types 5 and 8: theta, phi shared by `R` (depth u32, refl, tag) returns; `S = 4 + 6 R`.
+fn spherical_multi<const S: usize, const R: usize>(
+    payload: &[u8],
+    spread: Spread,
+    out: &mut PointBuffer,
+) -> u64 {
+    let (samples, _) = payload.as_chunks::<S>();
+    let mut t = out.grow(samples.len() * R);
     let mut empty = 0;
-    for s in samples {
+    for (k, s) in samples.iter().enumerate() {
         let (theta, phi) = (u16_at(s, 0), u16_at(s, 2));
         for e in 0..R {
             let o = 4 + 6 * e;
             let depth = u32_at(s, o);
             empty += u64::from(depth == 0);
             let xyz = to_cartesian(depth, theta, phi);
-            push_point(out, xyz, s[o + 4], s[o + 5]);
+            put(&mut t, k * R + e, xyz, s[o + 4], s[o + 5]);
         }
     }
-    sample_columns::<R>(n, spread, out);
+    sample_columns::<R>(spread, t.echo, t.line, t.time_ns);
     empty
 }
 
@@ -270,6 +382,42 @@ mod tests {
         assert_eq!(out.line, [0, 0, 1, 1, 2, 2]);
         assert_eq!(out.time_ns, [1000, 1000, 5167, 5167, 9334, 9334]);
         assert_eq!(out.tag, [0x10, 0x20, 0x10, 0x20, 0x10, 0x20]);
+    }
+
+    /// The pattern tables and the carried quotient/remainder give exactly the plain formula
+    /// (k / R % lines, k % R, base + k * interval / 1000) for odd intervals, every echo count,
+    /// line counts 1, 6 and another, and lengths past the pattern tables.
+    fn columns_match_formula<const R: usize>() {
+        for (interval_ps, lines) in [(4_167_000, 6), (4_159_793, 6), (10_000_001, 1), (999, 4)] {
+            for n in [R, 96 * R, 290 * R, 1000 * R] {
+                let spread = Spread {
+                    base_ns: 1_726_588_075_299_964_555,
+                    interval_ps,
+                    lines,
+                };
+                let (mut echo, mut line, mut time) = (vec![0; n], vec![0; n], vec![0; n]);
+                sample_columns::<R>(spread, &mut echo, &mut line, &mut time);
+                for k in 0..n {
+                    let sample = (k / R) as u64;
+                    assert_eq!(echo[k], (k % R) as u8, "echo {k}");
+                    let l = if lines <= 1 {
+                        0
+                    } else {
+                        k / R % usize::from(lines)
+                    };
+                    assert_eq!(line[k], l as u8, "line {k} of {lines}");
+                    let t = spread.base_ns + sample * interval_ps / 1000;
+                    assert_eq!(time[k], t, "time {k} at {interval_ps} ps");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn columns_match_the_formula() {
+        columns_match_formula::<1>();
+        columns_match_formula::<2>();
+        columns_match_formula::<3>();
     }
 
     #[test]
