@@ -6,9 +6,10 @@ mod common;
 
 use twinfuse_livox::lvx::v1::LvxFile;
 use twinfuse_livox::lvx::v2::{Lvx2File, PointType};
+use twinfuse_livox::lvx::v2_write::Lvx2Writer;
 use twinfuse_livox::lvx::{FRAME_HEADER_LEN, serial_str};
 use twinfuse_livox::{
-    ClockKind, DeviceType, IntervalSource, LvxError, PackageFault, PointBuffer, PointDecoder,
+    ClockKind, Decoded, DeviceType, IntervalSource, LvxError, PackageFault, PointBuffer, PointDecoder,
     PointTiming,
 };
 
@@ -264,4 +265,69 @@ fn lvx2_faults_are_named() {
             }
         }
     }
+}
+
+/// Parse -> write reproduces the spec-built LVX2 file byte for byte.
+#[test]
+fn lvx2_writer_round_trip() {
+    let bytes = lvx2_bytes();
+    let file = Lvx2File::parse(&bytes).unwrap();
+    let mut w = Lvx2Writer::new(file.header.frame_duration_ms, &file.header.devices).unwrap();
+    for frame in file.frames() {
+        let (_, pk) = frame.unwrap();
+        w.begin_frame();
+        for p in pk {
+            w.push_package(&p.unwrap()).unwrap();
+        }
+    }
+    assert_eq!(w.finish(), bytes);
+}
+
+/// An LVX2 package as an SDK 1 type-2 packet decodes to the package's own points, for both
+/// point types; GPS stamps keep their microseconds.
+#[test]
+fn lvx2_package_as_sdk1_packet() {
+    let bytes = lvx2_bytes();
+    let file = Lvx2File::parse(&bytes).unwrap();
+    let timing = PointTiming {
+        interval_ps: 10_000_000,
+        lines: 4,
+    };
+    let mut dec = PointDecoder::with_timing(timing, IntervalSource::Nominal);
+    let (mut direct, mut via_sdk1) = (PointBuffer::new(), PointBuffer::new());
+    let mut buf = [0u8; 1500];
+    for frame in file.frames() {
+        for p in frame.unwrap().1 {
+            let p = p.unwrap();
+            p.append_points(timing, &mut direct);
+            let n = p.to_sdk1_packet(&mut buf).unwrap();
+            assert_eq!(n, p.sdk1_packet_len());
+            let Decoded::Points(pk) = dec.decode(&buf[..n], &mut via_sdk1).unwrap() else {
+                panic!("not a point packet");
+            };
+            assert_eq!(pk.time.clock, ClockKind::Ptp);
+            assert_eq!(pk.time.ns, p.timestamp_ns);
+        }
+    }
+    assert_eq!(via_sdk1.x_mm, direct.x_mm);
+    assert_eq!(via_sdk1.y_mm, direct.y_mm);
+    assert_eq!(via_sdk1.z_mm, direct.z_mm);
+    assert_eq!(via_sdk1.reflectivity, direct.reflectivity);
+    assert_eq!(via_sdk1.tag, direct.tag);
+    assert_eq!(via_sdk1.time_ns, direct.time_ns);
+    // GPS: packed UTC, microsecond resolution.
+    let (_, mut pk) = file.frames().next().unwrap().unwrap();
+    let mut gps = pk.next().unwrap().unwrap();
+    gps.timestamp_type = 2;
+    gps.timestamp_ns = 1_704_067_199_999_800_123;
+    let n = gps.to_sdk1_packet(&mut buf).unwrap();
+    let Decoded::Points(pk) = dec.decode(&buf[..n], &mut via_sdk1).unwrap() else {
+        panic!("not a point packet");
+    };
+    assert_eq!(pk.time.clock, ClockKind::GpsUtc);
+    assert_eq!(pk.time.ns, 1_704_067_199_999_800_000);
+    assert!(matches!(
+        gps.to_sdk1_packet(&mut buf[..20]),
+        Err(twinfuse_livox::EmitError::BufferSize { .. })
+    ));
 }

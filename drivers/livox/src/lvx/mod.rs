@@ -5,14 +5,15 @@
 
 pub mod v1;
 pub mod v2;
+pub mod v2_write;
 
 use crate::error::LvxError;
 
 pub const PUBLIC_HEADER_LEN: usize = 24;
 pub const PRIVATE_HEADER_LEN: usize = 5;
 pub const FRAME_HEADER_LEN: usize = 24;
-const SIGNATURE: &[u8; 16] = b"livox_tech\0\0\0\0\0\0";
-const MAGIC: u32 = 0xAC0E_A767;
+pub(crate) const SIGNATURE: &[u8; 16] = b"livox_tech\0\0\0\0\0\0";
+pub(crate) const MAGIC: u32 = 0xAC0E_A767;
 
 /// `Incomplete` unless `buf` holds `n` bytes from `at`; `base` is the file offset of `buf[0]`.
 pub(crate) fn need(buf: &[u8], at: usize, n: usize, base: u64) -> Result<&[u8], LvxError> {

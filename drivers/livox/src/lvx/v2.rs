@@ -5,8 +5,13 @@
 use super::{FRAME_HEADER_LEN, FrameHeader, FrameWalk, LvxExtrinsic, need, sn, u32_at, u64_at};
 use crate::data::points::PointBuffer;
 use crate::data::time::{ClockKind, SensorTime};
+use crate::data::{DataHeader, DataType, HEADER_LEN, TimestampType};
 use crate::device::PointTiming;
-use crate::error::{LvxError, PackageFault};
+use crate::error::{EmitError, LvxError, PackageFault};
+use crate::status::StatusCode;
+
+/// Bytes of one SDK 1 extended cartesian sample (data type 2).
+const SDK1_SAMPLE: usize = 14;
 
 const VERSION: [u8; 4] = [2, 0, 0, 0];
 pub const DEVICE_INFO_LEN: usize = 63;
@@ -147,6 +152,77 @@ impl Package<'_> {
             out.time_ns
                 .push(self.timestamp_ns + (i as u64 * timing.interval_ps) / 1000);
         }
+    }
+}
+
+impl Package<'_> {
+    /// Bytes of [`Self::to_sdk1_packet`]'s output.
+    pub fn sdk1_packet_len(&self) -> usize {
+        HEADER_LEN + self.point_count() * SDK1_SAMPLE
+    }
+
+    /// The package as the SDK 1 point packet (data type 2, extended cartesian) a directly
+    /// wired device would have sent, so replay decodes it like any other: type-1 points
+    /// are the same 14 bytes, type-2 points are widened from cm to mm (exact). Timestamp
+    /// types: none -> 0, PTP -> 1, GPS -> 3 in SDK 1's packed UTC form (microsecond
+    /// resolution, the sub-microsecond part is lost), others -> 2 (reserved, counted as
+    /// unknown). LVX2 keeps no status code: it is 0. Returns the packet length.
+    pub fn to_sdk1_packet(&self, buf: &mut [u8]) -> Result<usize, EmitError> {
+        let fault = |reason| EmitError::Samples {
+            data_type: u8::from(DataType::ExtendedCartesian),
+            reason,
+        };
+        let size = self
+            .point_type
+            .point_size()
+            .ok_or(fault("unknown LVX2 point type"))?;
+        let len = self.sdk1_packet_len();
+        let actual = buf.len();
+        let out = buf
+            .get_mut(..len)
+            .ok_or(EmitError::BufferSize { needed: len, actual })?;
+        let timestamp_type = match self.timestamp_type {
+            0 => TimestampType::NoSync,
+            1 => TimestampType::Ptp,
+            2 => TimestampType::GpsUtc,
+            _ => TimestampType::Unknown(2),
+        };
+        let time = SensorTime {
+            ns: self.timestamp_ns,
+            clock: ClockKind::Unknown(0),
+        };
+        let timestamp_raw = time
+            .encode(timestamp_type)
+            .ok_or(fault("GPS time outside the UTC format's years 2000..=2255"))?;
+        let (head, samples) = out.split_at_mut(HEADER_LEN);
+        DataHeader {
+            version: crate::data::VERSION,
+            slot: 1,
+            lidar_id: 1,
+            reserved: 0,
+            status: StatusCode(0),
+            timestamp_type,
+            data_type: DataType::ExtendedCartesian,
+            timestamp_raw,
+        }
+        .emit(head)?;
+        for (s, p) in samples
+            .chunks_exact_mut(SDK1_SAMPLE)
+            .zip(self.points.chunks_exact(size))
+        {
+            if size == SDK1_SAMPLE {
+                s.copy_from_slice(p);
+                continue;
+            }
+            for axis in 0..3 {
+                let cm = i16::from_le_bytes([p[2 * axis], p[2 * axis + 1]]);
+                let mm = i32::from(cm) * 10;
+                s[4 * axis..4 * axis + 4].copy_from_slice(&mm.to_le_bytes());
+            }
+            s[12] = p[6];
+            s[13] = p[7];
+        }
+        Ok(len)
     }
 }
 
