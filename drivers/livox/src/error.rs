@@ -127,6 +127,17 @@ pub enum EmitError {
     Samples { data_type: u8, reason: &'static str },
 }
 
+impl EmitError {
+    /// What is wrong, as a fixed phrase (for errors that must stay `Copy`).
+    pub fn reason(&self) -> &'static str {
+        match self {
+            EmitError::BufferSize { .. } => "output buffer too small",
+            EmitError::PayloadTooLong { .. } => "payload too long",
+            EmitError::Samples { reason, .. } => reason,
+        }
+    }
+}
+
 /// An LVX / LVX2 file that cannot be read. "Not enough bytes yet" is `Incomplete` so a
 /// caller reading in chunks knows how much more to read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Error)]
@@ -165,4 +176,7 @@ pub enum PackageFault {
     PastFrameEnd,
     #[error("point length {length} is not a multiple of the {point_size}-byte point")]
     PointLength { length: u32, point_size: usize },
+    /// An LVX2 package that has no SDK 1 packet form (replay converts every package).
+    #[error("cannot be an SDK 1 packet: {0}")]
+    NoSdk1Form(&'static str),
 }

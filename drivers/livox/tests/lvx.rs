@@ -9,8 +9,8 @@ use twinfuse_livox::lvx::v2::{Lvx2File, PointType};
 use twinfuse_livox::lvx::v2_write::Lvx2Writer;
 use twinfuse_livox::lvx::{FRAME_HEADER_LEN, serial_str};
 use twinfuse_livox::{
-    ClockKind, Decoded, DeviceType, IntervalSource, LvxError, PackageFault, PointBuffer, PointDecoder,
-    PointTiming,
+    ClockKind, Decoded, DeviceType, IntervalSource, LvxError, PackageFault, PointBuffer,
+    PointDecoder, PointTiming,
 };
 
 #[test]

@@ -178,9 +178,10 @@ impl Package<'_> {
             .ok_or(fault("unknown LVX2 point type"))?;
         let len = self.sdk1_packet_len();
         let actual = buf.len();
-        let out = buf
-            .get_mut(..len)
-            .ok_or(EmitError::BufferSize { needed: len, actual })?;
+        let out = buf.get_mut(..len).ok_or(EmitError::BufferSize {
+            needed: len,
+            actual,
+        })?;
         let timestamp_type = match self.timestamp_type {
             0 => TimestampType::NoSync,
             1 => TimestampType::Ptp,
