@@ -1,17 +1,22 @@
 //! One Livox device inside the processing loop: its data datagrams go through the sans-IO
 //! decoder (points with per-point times, IMU), packet stamps through [`LivoxClock`], points
-//! into period frames ([`FrameGatherer`]); control frames seen in a capture are tallied.
+//! into period frames ([`FrameGatherer`]), IMU packets into stamped [`NavRecord`]s (see
+//! [`LivoxSource::forward_imu`]); control frames seen in a capture are tallied.
 //! Live control traffic (handshake, heartbeats) never reaches here: ingest owns it.
 
 use std::collections::BTreeMap;
 use std::net::{IpAddr, Ipv4Addr};
+use std::sync::Arc;
 
 use twinfuse_livox::connection::DEVICE_CMD_PORT;
-use twinfuse_livox::{DecodeStats, Decoded, IntervalSource, Message, PointBuffer, PointDecoder};
+use twinfuse_livox::{
+    DecodeStats, Decoded, IntervalSource, Message, PointBuffer, PointDecoder, SensorTime,
+};
 
 use crate::batch::PointBatch;
 use crate::config::{LivoxConfig, LivoxModel, SensorConfig};
 use crate::ingest::{Datagram, DatagramOrigin};
+use crate::nav::{ImuSample, NavData, NavRecord};
 use crate::scan::SensorId;
 use crate::time::Timestamp;
 
@@ -94,6 +99,10 @@ pub struct LivoxReport {
     /// Packets whose stamp could not be put on the common timebase (unknown timestamp type,
     /// free-running clock before its first pair).
     pub unplaced_packets: u64,
+    /// IMU packets that became nav records (stamped on the common timebase).
+    pub imu_records: u64,
+    /// IMU packets whose stamp could not be placed (dropped; also in `unplaced_packets`).
+    pub imu_unplaced: u64,
     pub frames: FrameStats,
     pub control: ControlTally,
     pub errors: Vec<LivoxErrorEntry>,
@@ -138,6 +147,11 @@ pub struct LivoxSource {
     last_rx: Option<Timestamp>,
     datagrams: u64,
     unplaced: u64,
+    /// `Some` once [`Self::forward_imu`] was called: the stamped IMU records not yet taken.
+    imu_out: Option<Vec<NavRecord>>,
+    device: Arc<str>,
+    imu_records: u64,
+    imu_unplaced: u64,
     sums: PointSums,
     control: ControlTally,
     errors: Vec<LivoxErrorEntry>,
@@ -184,10 +198,25 @@ impl LivoxSource {
             last_rx: None,
             datagrams: 0,
             unplaced: 0,
+            imu_out: None,
+            device: s.name.as_str().into(),
+            imu_records: 0,
+            imu_unplaced: 0,
             sums: PointSums::default(),
             control: ControlTally::default(),
             errors: Vec::new(),
         }
+    }
+
+    /// From now on, IMU records are kept for [`Self::take_imu_records`] (whoever calls this
+    /// must drain them); without it they are only counted.
+    pub fn forward_imu(&mut self) {
+        self.imu_out.get_or_insert_with(Vec::new);
+    }
+
+    /// The IMU records stamped since the last call, oldest first.
+    pub fn take_imu_records(&mut self) -> std::vec::Drain<'_, NavRecord> {
+        self.imu_out.get_or_insert_with(Vec::new).drain(..)
     }
 
     pub fn ports(&self) -> LivoxPorts {
@@ -280,6 +309,7 @@ impl LivoxSource {
                     self.sums.imu_gyro_sum[k] += f64::from(sample.gyro_rad_s[k]);
                     self.sums.imu_acc_sum[k] += f64::from(sample.accel_g[k]);
                 }
+                self.on_imu(time, &sample, host_rx);
             }
             Decoded::Points(p) => {
                 let range = p.first..p.first + p.returns;
@@ -297,6 +327,29 @@ impl LivoxSource {
                     packet_stamp: stamp,
                 });
             }
+        }
+    }
+
+    /// The sample on the common timebase as a nav IMU record (device frame, SI units). IMU
+    /// stamps are mapped but do not feed the clock: point packets do, 48x as often.
+    fn on_imu(&mut self, time: SensorTime, sample: &twinfuse_livox::ImuSample, host_rx: Timestamp) {
+        let Some(stamp) = self.clock.map(time, host_rx) else {
+            self.unplaced += 1;
+            self.imu_unplaced += 1;
+            return;
+        };
+        self.imu_records += 1;
+        if let Some(out) = &mut self.imu_out {
+            out.push(NavRecord {
+                device: self.device.clone(),
+                stamp,
+                data: NavData::Imu(ImuSample {
+                    acc_mps2: Some(sample.accel_m_s2().map(f64::from)),
+                    gyro_radps: Some(sample.gyro_rad_s.map(f64::from)),
+                    free_acc_mps2: None,
+                    packet_counter: None,
+                }),
+            });
         }
     }
 
@@ -342,6 +395,8 @@ impl LivoxSource {
             sums: self.sums.clone(),
             interval_estimate_ps: self.decoder.estimated_interval_ps(),
             unplaced_packets: self.unplaced,
+            imu_records: self.imu_records,
+            imu_unplaced: self.imu_unplaced,
             frames: self.frames.stats(),
             control: self.control.clone(),
             errors: self.errors.clone(),
