@@ -12,7 +12,7 @@ use twinfuse::config::{Config, DaemonConfig, LivoxConfig, LivoxModel, SensorConf
 use twinfuse::pipeline::live::start_live_with;
 use twinfuse::time::ClockSource;
 use twinfuse_livox::DeviceType;
-use twinfuse_sim::livox::{LivoxEmulator, LivoxEmulatorConfig};
+use twinfuse_sim::livox::{EmulatorStamps, LivoxEmulator, LivoxEmulatorConfig};
 use twinfuse_sim::scene::Scene;
 
 fn device(name: &str, model: LivoxModel, code: &str, z: f64) -> SensorConfig {
@@ -76,6 +76,8 @@ fn avia_and_horizon_live_with_a_device_that_stops_and_comes_back() {
             broadcast_to: SocketAddr::new(Ipv4Addr::LOCALHOST.into(), links[i].1.broadcast),
             position: [0.0, 0.0, z],
             scene: Scene::street(),
+            stamps: EmulatorStamps::NoSync,
+            imu: false,
         })
         .unwrap()
     };

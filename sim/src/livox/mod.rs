@@ -1,8 +1,10 @@
 //! An emulated Livox SDK 1 device (AVIA or HORIZON) on loopback: it broadcasts its code,
 //! answers handshake, heartbeats and start sampling, and streams real-format point packets
-//! (data type 2, timestamp type 0) of its non-repetitive pattern at 240 000 points/s,
-//! ray-cast against the simulator's scene, keeping the ground truth of what it sent. It can
-//! be told to go silent (stop answering and sending) and to come back as if restarted.
+//! (data type 2; timestamp type 0, or 1 as if following a PTP grandmaster) of its
+//! non-repetitive pattern at 240 000 points/s, ray-cast against the simulator's scene, and,
+//! when asked, IMU packets (data type 6) at 200 Hz, keeping the ground truth of what it
+//! sent. It can be told to go silent (stop answering and sending) and to come back as if
+//! restarted.
 
 pub mod pattern;
 
@@ -10,12 +12,13 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime};
 
 use nalgebra::Vector3;
 use twinfuse_livox::{
-    BroadcastCode, BroadcastInfo, DataHeader, DataType, DeviceType, HeartbeatAck, Message, Push,
-    RawReturn, Reply, Request, RetCode, StatusCode, TimestampType, WorkState, emit_points,
+    BroadcastCode, BroadcastInfo, DataHeader, DataType, DeviceType, HeartbeatAck, ImuSample,
+    Message, Push, RawReturn, Reply, Request, RetCode, StatusCode, TimestampType, WorkState,
+    emit_imu, emit_points,
 };
 
 use crate::scene::{Ray, Scene};
@@ -25,6 +28,21 @@ const SAMPLES_PER_PACKET: u64 = 96;
 /// Packets sent per wake-up: 25 x 96 samples = 10 ms of points.
 const PACKETS_PER_TICK: u64 = 25;
 const MAX_RANGE_M: f64 = 200.0;
+/// IMU push period of the SDK 1 models (200 Hz).
+const IMU_PERIOD_NS: u64 = 5_000_000;
+/// Status bits of a device following a PTP master: bit 13 (PTP ok), bits 16:14 = 1 (PTP).
+const STATUS_PTP: u32 = (1 << 13) | (1 << 14);
+
+/// Which clock the packets are stamped on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum EmulatorStamps {
+    /// Timestamp type 0: ns since sampling started.
+    #[default]
+    NoSync,
+    /// Timestamp type 1: a PTP grandmaster on the host's UTC clock (Unix epoch), read when
+    /// sampling starts, plus the sample offset.
+    Ptp,
+}
 
 #[derive(Clone, Debug)]
 pub struct LivoxEmulatorConfig {
@@ -35,6 +53,9 @@ pub struct LivoxEmulatorConfig {
     /// Sensor origin in the scene, metres; the sensor looks along +x.
     pub position: [f64; 3],
     pub scene: Scene,
+    pub stamps: EmulatorStamps,
+    /// Send IMU packets (a level device at rest: 1 g up, no rotation) at 200 Hz.
+    pub imu: bool,
 }
 
 /// What the device did, for tests.
@@ -45,6 +66,7 @@ pub struct EmulatorTruth {
     pub heartbeats: u64,
     pub packets: u64,
     pub samples: u64,
+    pub imu_packets: u64,
     /// Samples whose ray hit the scene (the rest are sent as "no return").
     pub hits: u64,
     /// Sum of the true ranges of the hits, metres.
@@ -74,7 +96,9 @@ impl LivoxEmulator {
             session: None,
             sampling: false,
             next_sample: 0,
+            next_imu: 0,
             started: Instant::now(),
+            ptp_epoch_ns: 0,
             last_broadcast: None,
             silent: silent.clone(),
             truth: truth.clone(),
@@ -124,14 +148,23 @@ impl Drop for LivoxEmulator {
     }
 }
 
+#[derive(Clone, Copy, Debug)]
+struct Session {
+    data: SocketAddr,
+    imu: SocketAddr,
+}
+
 struct Device {
     cfg: LivoxEmulatorConfig,
     sock: UdpSocket,
-    /// Host command address and where data goes.
-    session: Option<(SocketAddr, SocketAddr)>,
+    /// Where data and IMU packets go.
+    session: Option<Session>,
     sampling: bool,
     next_sample: u64,
+    next_imu: u64,
     started: Instant,
+    /// PTP time at `started`, ns.
+    ptp_epoch_ns: u64,
     last_broadcast: Option<Instant>,
     silent: Arc<AtomicBool>,
     truth: Arc<Mutex<EmulatorTruth>>,
@@ -209,8 +242,10 @@ impl Device {
         let ok = RetCode::Success;
         let reply = match req {
             Request::Handshake(h) => {
-                let data = SocketAddr::new(h.host_ip.into(), h.data_port);
-                self.session = Some((from, data));
+                self.session = Some(Session {
+                    data: SocketAddr::new(h.host_ip.into(), h.data_port),
+                    imu: SocketAddr::new(h.host_ip.into(), h.imu_port),
+                });
                 self.sampling = false;
                 self.bump(|t| t.handshakes += 1);
                 Reply::Handshake(ok)
@@ -227,7 +262,11 @@ impl Device {
             Request::SampleControl(on) => {
                 if on && !self.sampling {
                     self.started = Instant::now();
+                    self.ptp_epoch_ns = SystemTime::now()
+                        .duration_since(SystemTime::UNIX_EPOCH)
+                        .map_or(0, |d| d.as_nanos() as u64);
                     self.next_sample = 0;
+                    self.next_imu = 0;
                 }
                 self.sampling = on && self.session.is_some();
                 Reply::SampleControl(ok)
@@ -242,12 +281,60 @@ impl Device {
         self.send_msg(seq, Message::Reply(reply), from);
     }
 
+    /// Timestamp type, raw stamp and status bits of a packet taken `offset_ns` after
+    /// sampling started.
+    fn stamp(&self, offset_ns: u64) -> (TimestampType, [u8; 8], StatusCode) {
+        match self.cfg.stamps {
+            EmulatorStamps::NoSync => (
+                TimestampType::NoSync,
+                offset_ns.to_le_bytes(),
+                StatusCode(0),
+            ),
+            EmulatorStamps::Ptp => (
+                TimestampType::Ptp,
+                (self.ptp_epoch_ns + offset_ns).to_le_bytes(),
+                StatusCode(STATUS_PTP),
+            ),
+        }
+    }
+
+    /// Sends every IMU sample whose time has passed.
+    fn stream_imu(&mut self, imu_to: SocketAddr, elapsed_ns: u64) {
+        let sample = ImuSample {
+            gyro_rad_s: [0.0; 3],
+            accel_g: [0.0, 0.0, 1.0],
+        };
+        let mut out = [0u8; 64];
+        while self.next_imu * IMU_PERIOD_NS <= elapsed_ns {
+            let (timestamp_type, timestamp_raw, status) = self.stamp(self.next_imu * IMU_PERIOD_NS);
+            let header = DataHeader {
+                version: 5,
+                slot: 1,
+                lidar_id: 1,
+                reserved: 0,
+                status,
+                timestamp_type,
+                data_type: DataType::Imu,
+                timestamp_raw,
+            };
+            if let Ok(n) = emit_imu(&header, &sample, &mut out) {
+                let _ = self.sock.send_to(&out[..n], imu_to);
+            }
+            self.next_imu += 1;
+            self.bump(|t| t.imu_packets += 1);
+        }
+    }
+
     /// Sends every packet whose last sample time has passed, at most a tick's worth.
     fn stream(&mut self) {
-        let Some((_, data_to)) = self.session else {
+        let Some(session) = self.session else {
             return;
         };
+        let data_to = session.data;
         let elapsed_ns = self.started.elapsed().as_nanos() as u64;
+        if self.cfg.imu {
+            self.stream_imu(session.imu, elapsed_ns);
+        }
         let due = elapsed_ns / POINT_INTERVAL_NS;
         let pattern = ScanPattern {
             fov: match self.cfg.device_type {
@@ -292,15 +379,16 @@ impl Device {
                     None => none,
                 };
             }
+            let (timestamp_type, timestamp_raw, status) = self.stamp(first * POINT_INTERVAL_NS);
             let header = DataHeader {
                 version: 5,
                 slot: 1,
                 lidar_id: 1,
                 reserved: 0,
-                status: StatusCode(0),
-                timestamp_type: TimestampType::NoSync,
+                status,
+                timestamp_type,
                 data_type: DataType::ExtendedCartesian,
-                timestamp_raw: (first * POINT_INTERVAL_NS).to_le_bytes(),
+                timestamp_raw,
             };
             if let Ok(n) = emit_points(&header, &returns, &mut out) {
                 let _ = self.sock.send_to(&out[..n], data_to);
