@@ -95,24 +95,22 @@ pub(crate) struct Spread {
     pub lines: u8,
 }
 
-/// The new rows of every column after [`PointBuffer::grow`], written in one pass each.
+/// The new rows of the per-return columns after [`PointBuffer::grow`].
 struct Tail<'a> {
     x: &'a mut [f32],
     y: &'a mut [f32],
     z: &'a mut [f32],
     reflectivity: &'a mut [u8],
     tag: &'a mut [u8],
-    echo: &'a mut [u8],
-    line: &'a mut [u8],
-    time_ns: &'a mut [u64],
 }
 
 impl PointBuffer {
-    /// Adds `n` zeroed rows and hands them out as slices: the kernels then write with
-    /// iterator zips, no per-point capacity or bounds checks, and a reused buffer does not
-    /// reallocate. The zero fill is a memset of a few hundred bytes per packet.
+    /// Adds `n` zeroed rows to the columns read from the samples and hands them out as
+    /// slices: the kernels then write them in one fused pass with no per-point capacity or
+    /// bounds checks, and a reused buffer does not reallocate. The zero fill is a memset of
+    /// about 1.4 kB per packet. (Echo, line and time are appended by `sample_columns`.)
     fn grow(&mut self, n: usize) -> Tail<'_> {
-        let start = self.len();
+        let start = self.x_mm.len();
         fn tail<T: Copy + Default>(v: &mut Vec<T>, start: usize, n: usize) -> &mut [T] {
             v.resize(start + n, T::default());
             v.get_mut(start..).unwrap_or_default()
@@ -123,9 +121,6 @@ impl PointBuffer {
             z: tail(&mut self.z_mm, start, n),
             reflectivity: tail(&mut self.reflectivity, start, n),
             tag: tail(&mut self.tag, start, n),
-            echo: tail(&mut self.echo, start, n),
-            line: tail(&mut self.line, start, n),
-            time_ns: tail(&mut self.time_ns, start, n),
         }
     }
 }
@@ -174,6 +169,7 @@ fn cartesian<const S: usize, const R: usize, const TAG: bool>(
 ) -> u64 {
     let (samples, _) = payload.as_chunks::<S>();
     let n = samples.len() * R;
+    sample_columns::<R>(spread, n, out);
     let t = out.grow(n);
     let word = |b: &[u8; S], o: usize| i32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
     let mut empty = 0u64;
@@ -200,7 +196,6 @@ fn cartesian<const S: usize, const R: usize, const TAG: bool>(
             empty += u64::from((xi | yi | zi) == 0);
         }
     }
-    sample_columns::<R>(spread, t.echo, t.line, t.time_ns);
     empty
 }
 
@@ -230,55 +225,50 @@ const fn patterns(line: bool) -> [[u8; PATTERN_LEN]; 3] {
     out
 }
 
-/// Copies a periodic `pattern` (its period divides its length) over `dst`.
-fn fill_periodic(dst: &mut [u8], pattern: &[u8; PATTERN_LEN]) {
-    for chunk in dst.chunks_mut(PATTERN_LEN) {
-        let len = chunk.len();
-        chunk.copy_from_slice(&pattern[..len]);
+/// Appends `n` values of a periodic `pattern` (its period divides its length).
+fn extend_periodic(dst: &mut Vec<u8>, pattern: &[u8; PATTERN_LEN], n: usize) {
+    let mut left = n;
+    while left > 0 {
+        let len = left.min(PATTERN_LEN);
+        dst.extend_from_slice(&pattern[..len]);
+        left -= len;
     }
 }
 
-/// Echo, line and time columns for `R` returns per sample. Echo and line are copies of
-/// constant patterns (lines 1 and 6, the only SDK 1 line counts, else computed). Sample
+/// Echo, line and time columns for `n` returns of `R` per sample. Echo and line are copies
+/// of constant patterns (lines 1 and 6, the only SDK 1 line counts, else computed). Sample
 /// times are `base + floor(k * interval_ps / 1000)`, split so no 64-bit division is left.
-fn sample_columns<const R: usize>(
-    spread: Spread,
-    echo: &mut [u8],
-    line: &mut [u8],
-    time_ns: &mut [u64],
-) {
+fn sample_columns<const R: usize>(spread: Spread, n: usize, out: &mut PointBuffer) {
     let r = R.clamp(1, 3);
     if r > 1 {
-        fill_periodic(echo, &ECHO[r - 1]);
+        extend_periodic(&mut out.echo, &ECHO[r - 1], n);
+    } else {
+        out.echo.resize(out.echo.len() + n, 0);
     }
     match spread.lines {
-        // Already zero.
-        0 | 1 => {}
-        6 => fill_periodic(line, &LINE6[r - 1]),
-        l => {
-            for (k, v) in line.iter_mut().enumerate() {
-                *v = (k / R % usize::from(l)) as u8;
-            }
-        }
+        0 | 1 => out.line.resize(out.line.len() + n, 0),
+        6 => extend_periodic(&mut out.line, &LINE6[r - 1], n),
+        l => out
+            .line
+            .extend((0..n).map(|k| (k / R % usize::from(l)) as u8)),
     }
     let step_ns = spread.interval_ps / 1000;
     let step_rem = spread.interval_ps % 1000;
-    let samples = time_ns.as_chunks_mut::<R>().0;
     // floor(k * interval / 1000) = k * step_ns + floor(k * step_rem / 1000); the second term
     // fits u32 for any packet below 4.29 M samples, and u32 division by a constant is a
     // multiply, so the samples have no dependency on each other.
-    if let Ok(n) = u32::try_from(samples.len())
-        && n.checked_mul(1000).is_some()
+    let samples = n / R;
+    if let Ok(ns) = u32::try_from(samples)
+        && ns.checked_mul(1000).is_some()
     {
         let rem = step_rem as u32;
-        for (k, sample) in (0u32..).zip(samples) {
-            let offset = u64::from(k) * step_ns + u64::from(k * rem / 1000);
-            *sample = [spread.base_ns + offset; R];
-        }
+        out.time_ns.extend((0..n).map(|k| {
+            let s = (k / R) as u32;
+            spread.base_ns + u64::from(s) * step_ns + u64::from(s * rem / 1000)
+        }));
     } else {
-        for (k, sample) in (0u64..).zip(samples) {
-            *sample = [spread.base_ns + k * spread.interval_ps / 1000; R];
-        }
+        out.time_ns
+            .extend((0..n).map(|k| spread.base_ns + (k / R) as u64 * spread.interval_ps / 1000));
     }
 }
 
@@ -312,6 +302,7 @@ fn spherical_single<const S: usize, const TAG: bool>(
     out: &mut PointBuffer,
 ) -> u64 {
     let (samples, _) = payload.as_chunks::<S>();
+    sample_columns::<1>(spread, samples.len(), out);
     let mut t = out.grow(samples.len());
     let mut empty = 0;
     for (i, s) in samples.iter().enumerate() {
@@ -320,7 +311,6 @@ fn spherical_single<const S: usize, const TAG: bool>(
         let xyz = to_cartesian(depth, u16_at(s, 4), u16_at(s, 6));
         put(&mut t, i, xyz, s[8], if TAG { s[9] } else { 0 });
     }
-    sample_columns::<1>(spread, t.echo, t.line, t.time_ns);
     empty
 }
 
@@ -331,6 +321,7 @@ fn spherical_multi<const S: usize, const R: usize>(
     out: &mut PointBuffer,
 ) -> u64 {
     let (samples, _) = payload.as_chunks::<S>();
+    sample_columns::<R>(spread, samples.len() * R, out);
     let mut t = out.grow(samples.len() * R);
     let mut empty = 0;
     for (k, s) in samples.iter().enumerate() {
@@ -343,7 +334,6 @@ fn spherical_multi<const S: usize, const R: usize>(
             put(&mut t, k * R + e, xyz, s[o + 4], s[o + 5]);
         }
     }
-    sample_columns::<R>(spread, t.echo, t.line, t.time_ns);
     empty
 }
 
@@ -395,8 +385,14 @@ mod tests {
                     interval_ps,
                     lines,
                 };
-                let (mut echo, mut line, mut time) = (vec![0; n], vec![0; n], vec![0; n]);
-                sample_columns::<R>(spread, &mut echo, &mut line, &mut time);
+                // Appended after rows already there.
+                let mut out = PointBuffer::new();
+                out.echo.push(9);
+                out.line.push(9);
+                out.time_ns.push(9);
+                sample_columns::<R>(spread, n, &mut out);
+                assert_eq!(out.time_ns.len(), n + 1);
+                let (echo, line, time) = (&out.echo[1..], &out.line[1..], &out.time_ns[1..]);
                 for k in 0..n {
                     let sample = (k / R) as u64;
                     assert_eq!(echo[k], (k % R) as u8, "echo {k}");
