@@ -6,7 +6,7 @@
 use std::collections::VecDeque;
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
-use twinfuse_livox::PointBuffer;
+use twinfuse_livox::{PointBuffer, Span};
 
 use crate::batch::PointBatch;
 use crate::scan::SensorId;
@@ -21,6 +21,8 @@ pub struct FrameStats {
     pub empty_returns: u64,
     /// Points older than the frame being gathered (clock stepped back), dropped.
     pub late_points: u64,
+    /// Points appended without the span that times them (never from the decoder), dropped.
+    pub untimed_points: u64,
 }
 
 /// One packet's points as the gatherer takes them.
@@ -75,13 +77,22 @@ impl FrameGatherer {
         let base = p.packet_stamp.t.ns();
         let end = p.range.end.min(b.len());
         let (rotation, translation) = (self.rotation, self.translation);
+        // Echo, line and time come from the packet's span, looked up once per packet.
+        let mut span = None;
         for i in p.range.start..end {
             let (x, y, z) = (b.x_mm[i], b.y_mm[i], b.z_mm[i]);
             if x == 0.0 && y == 0.0 && z == 0.0 {
                 self.stats.empty_returns += 1;
                 continue;
             }
-            let sensor_ns = b.time_ns[i];
+            if !span.is_some_and(|s: Span| s.contains(i)) {
+                span = b.span_of(i).copied();
+            }
+            let Some(span) = span else {
+                self.stats.untimed_points += 1;
+                continue;
+            };
+            let sensor_ns = span.time_ns(i);
             let t = base.saturating_add(sensor_ns.saturating_sub(p.packet_sensor_ns) as i64);
             let index = t.div_euclid(self.period_ns);
             let batch = match self.frame_for(index, p.packet_stamp) {
@@ -97,8 +108,8 @@ impl FrameGatherer {
             batch.z.push(v.z);
             batch.reflectivity.push(b.reflectivity[i]);
             batch.tag.push(b.tag[i]);
-            batch.echo.push(b.echo[i]);
-            batch.line.push(b.line[i]);
+            batch.echo.push(span.echo(i));
+            batch.line.push(span.line(i));
             let rel = t - batch.stamp.t.ns();
             batch.t_rel_ns.push(u32::try_from(rel).unwrap_or(u32::MAX));
             if batch.x.len() == 1 {
@@ -167,15 +178,13 @@ mod tests {
     use crate::time::ClockSource;
 
     fn packet(buf: &mut PointBuffer, t0: u64, n: usize) {
+        buf.push_span(n, t0, 1_000_000_000, 1, 6);
         for k in 0..n {
             buf.x_mm.push(if k == 0 { 0.0 } else { 1000.0 });
             buf.y_mm.push(0.0);
             buf.z_mm.push(if k == 0 { 0.0 } else { 500.0 });
             buf.reflectivity.push(k as u8);
             buf.tag.push(0x10);
-            buf.echo.push(0);
-            buf.line.push((k % 6) as u8);
-            buf.time_ns.push(t0 + k as u64 * 1_000_000);
         }
     }
 

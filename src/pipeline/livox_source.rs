@@ -314,7 +314,11 @@ impl LivoxSource {
             Decoded::Points(p) => {
                 let range = p.first..p.first + p.returns;
                 self.sum_points(range.clone());
-                let last_ns = self.points.time_ns.last().copied().unwrap_or(time.ns);
+                let last_ns = p
+                    .returns
+                    .checked_sub(1)
+                    .and_then(|k| self.points.time_ns(p.first + k))
+                    .unwrap_or(time.ns);
                 self.clock.observe(time.clock, last_ns, host_rx);
                 let Some(stamp) = self.clock.map(time, host_rx) else {
                     self.unplaced += 1;

@@ -1,7 +1,8 @@
 //! Livox point-packet decode: the 556 type-2 packets (53 376 points) of the real Tele-15
 //! capture, already in RAM, decoded by `PointDecoder` as the daemon's `LivoxSource` does it:
-//! one reused `PointBuffer` cleared before each packet (x, y, z, reflectivity, tag, echo,
-//! line, time per point). Baseline: memcpy of the same packet bytes.
+//! one reused `PointBuffer` cleared before each packet (x, y, z, reflectivity, tag per
+//! point; one span per packet from which echo, line and time follow). Baseline: memcpy of
+//! the same packet bytes.
 //! Both report Throughput::Elements(points) so criterion's points/s figures compare directly.
 //!
 //! Data: $TWINFUSE_SHARED_DATA/livox (default ../shared/data relative to the repo); if the

@@ -59,7 +59,7 @@ pub use control::{
 };
 pub use data::emit::{emit_imu, emit_points};
 pub use data::imu::ImuSample;
-pub use data::points::{PointBuffer, Tag};
+pub use data::points::{PointBuffer, Span, Tag};
 pub use data::raw::{IndexedReturn, RawReturn};
 pub use data::time::{ClockKind, SensorTime};
 pub use data::{DataHeader, DataPacket, DataType, Layout, TimestampType};

@@ -216,8 +216,10 @@ fn lvx2_built_from_the_spec() {
     assert_eq!(points.z_mm, [300.0, -7.0, 300.0]);
     assert_eq!(points.reflectivity, [10, 200, 1]);
     assert_eq!(points.tag, [0, 0x10, 2]);
-    assert_eq!(points.line, [0, 1, 0]);
-    assert_eq!(points.time_ns, [1_000_000, 1_010_000, 51_000_000]);
+    let lines: Vec<u8> = (0..3).map(|i| points.line(i).unwrap()).collect();
+    assert_eq!(lines, [0, 1, 0]);
+    let times: Vec<u64> = (0..3).map(|i| points.time_ns(i).unwrap()).collect();
+    assert_eq!(times, [1_000_000, 1_010_000, 51_000_000]);
 }
 
 #[test]
@@ -314,7 +316,8 @@ fn lvx2_package_as_sdk1_packet() {
     assert_eq!(via_sdk1.z_mm, direct.z_mm);
     assert_eq!(via_sdk1.reflectivity, direct.reflectivity);
     assert_eq!(via_sdk1.tag, direct.tag);
-    assert_eq!(via_sdk1.time_ns, direct.time_ns);
+    let times = |b: &PointBuffer| (0..b.len()).map(|i| b.time_ns(i)).collect::<Vec<_>>();
+    assert_eq!(times(&via_sdk1), times(&direct));
     // GPS: packed UTC, microsecond resolution.
     let (_, mut pk) = file.frames().next().unwrap().unwrap();
     let mut gps = pk.next().unwrap().unwrap();

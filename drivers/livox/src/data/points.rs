@@ -1,8 +1,59 @@
 //! Point kernels: the samples of one checked packet appended to a caller-owned
-//! structure-of-arrays [`PointBuffer`], each return with its own time, line, echo and tag.
-//! Buffers are reused: after the first packets no call allocates.
+//! structure-of-arrays [`PointBuffer`]. The columns read from the wire (x, y, z,
+//! reflectivity, tag) are stored per return; echo, line and time follow from the return's
+//! index in its packet, so each packet stores one [`Span`] and they are computed where
+//! they are used. Buffers are reused: after the first packets no call allocates.
 
 use super::Layout;
+
+/// How the returns of one packet are numbered and timed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Span {
+    /// Index of the packet's first return in the buffer, and its number of returns.
+    pub first: usize,
+    pub returns: usize,
+    /// Time of the packet's first sample, ns, on the packet's clock (see `SensorTime`).
+    pub base_ns: u64,
+    /// Sample interval, ps.
+    pub interval_ps: u64,
+    /// Returns per sample (1, 2 or 3).
+    pub echoes: u8,
+    /// Scan lines of the device (sample i is on line i % lines); 0 or 1: one line.
+    pub lines: u8,
+}
+
+impl Span {
+    pub fn contains(&self, i: usize) -> bool {
+        i >= self.first && i - self.first < self.returns
+    }
+
+    /// Sample index inside the packet of return `i` (of the buffer).
+    #[inline]
+    pub fn sample(&self, i: usize) -> usize {
+        (i - self.first) / usize::from(self.echoes.max(1))
+    }
+
+    /// Index of return `i` inside its sample (0 single; 0-1 dual; 0-2 triple).
+    #[inline]
+    pub fn echo(&self, i: usize) -> u8 {
+        ((i - self.first) % usize::from(self.echoes.max(1))) as u8
+    }
+
+    /// Scan line of return `i`: its sample index modulo the device's line count.
+    #[inline]
+    pub fn line(&self, i: usize) -> u8 {
+        match self.lines {
+            0 | 1 => 0,
+            l => (self.sample(i) % usize::from(l)) as u8,
+        }
+    }
+
+    /// Sensor time of return `i`, ns: base + floor(sample x interval / 1000).
+    #[inline]
+    pub fn time_ns(&self, i: usize) -> u64 {
+        self.base_ns + (self.sample(i) as u64 * self.interval_ps) / 1000
+    }
+}
 
 /// Unorganized points, one entry per return, in the sensor frame.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -15,12 +66,8 @@ pub struct PointBuffer {
     pub reflectivity: Vec<u8>,
     /// Tag byte as sent (0 for data types 0 and 1, which have none); see [`Tag`].
     pub tag: Vec<u8>,
-    /// Index of the return inside its sample (0 single; 0-1 dual; 0-2 triple).
-    pub echo: Vec<u8>,
-    /// Scan line: sample index modulo the device's line count.
-    pub line: Vec<u8>,
-    /// Sensor time of the return, ns, on the packet's clock (see `SensorTime`).
-    pub time_ns: Vec<u64>,
+    /// One per packet appended, in order; they cover every return exactly once.
+    spans: Vec<Span>,
 }
 
 impl PointBuffer {
@@ -36,9 +83,7 @@ impl PointBuffer {
             z_mm: Vec::with_capacity(points),
             reflectivity: Vec::with_capacity(points),
             tag: Vec::with_capacity(points),
-            echo: Vec::with_capacity(points),
-            line: Vec::with_capacity(points),
-            time_ns: Vec::with_capacity(points),
+            spans: Vec::with_capacity(points / 96 + 1),
         }
     }
 
@@ -57,14 +102,54 @@ impl PointBuffer {
         self.z_mm.clear();
         self.reflectivity.clear();
         self.tag.clear();
-        self.echo.clear();
-        self.line.clear();
-        self.time_ns.clear();
+        self.spans.clear();
     }
 
     /// True when x = y = z = 0, the device's "no return" sample.
     pub fn is_empty_return(&self, i: usize) -> bool {
         self.x_mm.get(i) == Some(&0.0) && self.y_mm[i] == 0.0 && self.z_mm[i] == 0.0
+    }
+
+    pub fn spans(&self) -> &[Span] {
+        &self.spans
+    }
+
+    /// The span of return `i`.
+    pub fn span_of(&self, i: usize) -> Option<&Span> {
+        let k = self.spans.partition_point(|s| s.first + s.returns <= i);
+        self.spans.get(k).filter(|s| s.contains(i))
+    }
+
+    pub fn echo(&self, i: usize) -> Option<u8> {
+        self.span_of(i).map(|s| s.echo(i))
+    }
+
+    pub fn line(&self, i: usize) -> Option<u8> {
+        self.span_of(i).map(|s| s.line(i))
+    }
+
+    pub fn time_ns(&self, i: usize) -> Option<u64> {
+        self.span_of(i).map(|s| s.time_ns(i))
+    }
+
+    /// Starts the span of the next `returns` returns (whoever appends the columns: the
+    /// kernels here, the LVX2 reader, tests).
+    pub fn push_span(
+        &mut self,
+        returns: usize,
+        base_ns: u64,
+        interval_ps: u64,
+        echoes: u8,
+        lines: u8,
+    ) {
+        self.spans.push(Span {
+            first: self.x_mm.len(),
+            returns,
+            base_ns,
+            interval_ps,
+            echoes,
+            lines,
+        });
     }
 }
 
@@ -108,7 +193,7 @@ impl PointBuffer {
     /// Adds `n` zeroed rows to the columns read from the samples and hands them out as
     /// slices: the kernels then write them in one fused pass with no per-point capacity or
     /// bounds checks, and a reused buffer does not reallocate. The zero fill is a memset of
-    /// about 1.4 kB per packet. (Echo, line and time are appended by `sample_columns`.)
+    /// about 1.4 kB per packet.
     fn grow(&mut self, n: usize) -> Tail<'_> {
         let start = self.x_mm.len();
         fn tail<T: Copy + Default>(v: &mut Vec<T>, start: usize, n: usize) -> &mut [T] {
@@ -169,7 +254,7 @@ fn cartesian<const S: usize, const R: usize, const TAG: bool>(
 ) -> u64 {
     let (samples, _) = payload.as_chunks::<S>();
     let n = samples.len() * R;
-    sample_columns::<R>(spread, n, out);
+    out.push_span(n, spread.base_ns, spread.interval_ps, R as u8, spread.lines);
     let t = out.grow(n);
     let word = |b: &[u8; S], o: usize| i32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
     let mut empty = 0u64;
@@ -197,79 +282,6 @@ fn cartesian<const S: usize, const R: usize, const TAG: bool>(
         }
     }
     empty
-}
-
-/// Rows in the echo / line pattern tables: a multiple of every period `6 * R` (R = 1..=3)
-/// and of a full packet's returns, so most packets are one copy.
-const PATTERN_LEN: usize = 288;
-
-/// `k % R` and `k / R % 6` for k in 0..PATTERN_LEN, per R = 1..=3 (index R - 1).
-const ECHO: [[u8; PATTERN_LEN]; 3] = patterns(false);
-const LINE6: [[u8; PATTERN_LEN]; 3] = patterns(true);
-
-const fn patterns(line: bool) -> [[u8; PATTERN_LEN]; 3] {
-    let mut out = [[0u8; PATTERN_LEN]; 3];
-    let mut r = 0;
-    while r < 3 {
-        let mut k = 0;
-        while k < PATTERN_LEN {
-            out[r][k] = if line {
-                (k / (r + 1) % 6) as u8
-            } else {
-                (k % (r + 1)) as u8
-            };
-            k += 1;
-        }
-        r += 1;
-    }
-    out
-}
-
-/// Appends `n` values of a periodic `pattern` (its period divides its length).
-fn extend_periodic(dst: &mut Vec<u8>, pattern: &[u8; PATTERN_LEN], n: usize) {
-    let mut left = n;
-    while left > 0 {
-        let len = left.min(PATTERN_LEN);
-        dst.extend_from_slice(&pattern[..len]);
-        left -= len;
-    }
-}
-
-/// Echo, line and time columns for `n` returns of `R` per sample. Echo and line are copies
-/// of constant patterns (lines 1 and 6, the only SDK 1 line counts, else computed). Sample
-/// times are `base + floor(k * interval_ps / 1000)`, split so no 64-bit division is left.
-fn sample_columns<const R: usize>(spread: Spread, n: usize, out: &mut PointBuffer) {
-    let r = R.clamp(1, 3);
-    if r > 1 {
-        extend_periodic(&mut out.echo, &ECHO[r - 1], n);
-    } else {
-        out.echo.resize(out.echo.len() + n, 0);
-    }
-    match spread.lines {
-        0 | 1 => out.line.resize(out.line.len() + n, 0),
-        6 => extend_periodic(&mut out.line, &LINE6[r - 1], n),
-        l => out
-            .line
-            .extend((0..n).map(|k| (k / R % usize::from(l)) as u8)),
-    }
-    let step_ns = spread.interval_ps / 1000;
-    let step_rem = spread.interval_ps % 1000;
-    // floor(k * interval / 1000) = k * step_ns + floor(k * step_rem / 1000); the second term
-    // fits u32 for any packet below 4.29 M samples, and u32 division by a constant is a
-    // multiply, so the samples have no dependency on each other.
-    let samples = n / R;
-    if let Ok(ns) = u32::try_from(samples)
-        && ns.checked_mul(1000).is_some()
-    {
-        let rem = step_rem as u32;
-        out.time_ns.extend((0..n).map(|k| {
-            let s = (k / R) as u32;
-            spread.base_ns + u64::from(s) * step_ns + u64::from(s * rem / 1000)
-        }));
-    } else {
-        out.time_ns
-            .extend((0..n).map(|k| spread.base_ns + (k / R) as u64 * spread.interval_ps / 1000));
-    }
 }
 
 fn to_cartesian(depth_mm: u32, theta_cdeg: u16, phi_cdeg: u16) -> (f32, f32, f32) {
@@ -302,7 +314,13 @@ fn spherical_single<const S: usize, const TAG: bool>(
     out: &mut PointBuffer,
 ) -> u64 {
     let (samples, _) = payload.as_chunks::<S>();
-    sample_columns::<1>(spread, samples.len(), out);
+    out.push_span(
+        samples.len(),
+        spread.base_ns,
+        spread.interval_ps,
+        1,
+        spread.lines,
+    );
     let mut t = out.grow(samples.len());
     let mut empty = 0;
     for (i, s) in samples.iter().enumerate() {
@@ -321,7 +339,13 @@ fn spherical_multi<const S: usize, const R: usize>(
     out: &mut PointBuffer,
 ) -> u64 {
     let (samples, _) = payload.as_chunks::<S>();
-    sample_columns::<R>(spread, samples.len() * R, out);
+    out.push_span(
+        samples.len() * R,
+        spread.base_ns,
+        spread.interval_ps,
+        R as u8,
+        spread.lines,
+    );
     let mut t = out.grow(samples.len() * R);
     let mut empty = 0;
     for (k, s) in samples.iter().enumerate() {
@@ -368,52 +392,60 @@ mod tests {
         };
         append(&payload, &layout, spread, &mut out);
         assert_eq!(out.x_mm, [0.0, 10.0, 20.0, 30.0, 40.0, 50.0]);
-        assert_eq!(out.echo, [0, 1, 0, 1, 0, 1]);
-        assert_eq!(out.line, [0, 0, 1, 1, 2, 2]);
-        assert_eq!(out.time_ns, [1000, 1000, 5167, 5167, 9334, 9334]);
+        let col = |f: fn(&PointBuffer, usize) -> Option<u64>| -> Vec<u64> {
+            (0..out.len()).map(|i| f(&out, i).unwrap()).collect()
+        };
+        assert_eq!(col(|b, i| b.echo(i).map(u64::from)), [0, 1, 0, 1, 0, 1]);
+        assert_eq!(col(|b, i| b.line(i).map(u64::from)), [0, 0, 1, 1, 2, 2]);
+        assert_eq!(
+            col(PointBuffer::time_ns),
+            [1000, 1000, 5167, 5167, 9334, 9334]
+        );
         assert_eq!(out.tag, [0x10, 0x20, 0x10, 0x20, 0x10, 0x20]);
     }
 
-    /// The pattern tables and the carried quotient/remainder give exactly the plain formula
-    /// (k / R % lines, k % R, base + k * interval / 1000) for odd intervals, every echo count,
-    /// line counts 1, 6 and another, and lengths past the pattern tables.
-    fn columns_match_formula<const R: usize>() {
-        for (interval_ps, lines) in [(4_167_000, 6), (4_159_793, 6), (10_000_001, 1), (999, 4)] {
-            for n in [R, 96 * R, 290 * R, 1000 * R] {
-                let spread = Spread {
-                    base_ns: 1_726_588_075_299_964_555,
-                    interval_ps,
-                    lines,
-                };
-                // Appended after rows already there.
-                let mut out = PointBuffer::new();
-                out.echo.push(9);
-                out.line.push(9);
-                out.time_ns.push(9);
-                sample_columns::<R>(spread, n, &mut out);
-                assert_eq!(out.time_ns.len(), n + 1);
-                let (echo, line, time) = (&out.echo[1..], &out.line[1..], &out.time_ns[1..]);
-                for k in 0..n {
-                    let sample = (k / R) as u64;
-                    assert_eq!(echo[k], (k % R) as u8, "echo {k}");
-                    let l = if lines <= 1 {
-                        0
-                    } else {
-                        k / R % usize::from(lines)
-                    };
-                    assert_eq!(line[k], l as u8, "line {k} of {lines}");
-                    let t = spread.base_ns + sample * interval_ps / 1000;
-                    assert_eq!(time[k], t, "time {k} at {interval_ps} ps");
-                }
+    /// Several packets in one buffer: each return finds its own packet's span, and echo,
+    /// line and time are the plain formula (k / R % lines, k % R, base + k * interval /
+    /// 1000) for odd intervals, every echo count and line counts 1, 6 and another.
+    #[test]
+    fn spans_give_each_return_its_packet_numbering() {
+        let mut out = PointBuffer::new();
+        let packets = [
+            (
+                1u8,
+                96usize,
+                4_167_000u64,
+                6u8,
+                1_726_588_075_299_964_555u64,
+            ),
+            (2, 96, 4_159_793, 6, 1_000),
+            (3, 90, 10_000_001, 1, 5),
+            (1, 1000, 999, 4, 77),
+        ];
+        for &(echoes, n, interval_ps, lines, base_ns) in &packets {
+            out.push_span(n, base_ns, interval_ps, echoes, lines);
+            for _ in 0..n {
+                out.x_mm.push(0.0);
             }
         }
-    }
-
-    #[test]
-    fn columns_match_the_formula() {
-        columns_match_formula::<1>();
-        columns_match_formula::<2>();
-        columns_match_formula::<3>();
+        let mut i = 0;
+        for &(echoes, n, interval_ps, lines, base_ns) in &packets {
+            let r = usize::from(echoes);
+            for k in 0..n {
+                let sample = k / r;
+                assert_eq!(out.echo(i), Some((k % r) as u8), "echo {i}");
+                let l = if lines <= 1 {
+                    0
+                } else {
+                    sample % usize::from(lines)
+                };
+                assert_eq!(out.line(i), Some(l as u8), "line {i}");
+                let t = base_ns + sample as u64 * interval_ps / 1000;
+                assert_eq!(out.time_ns(i), Some(t), "time {i}");
+                i += 1;
+            }
+        }
+        assert_eq!(out.time_ns(i), None);
     }
 
     #[test]

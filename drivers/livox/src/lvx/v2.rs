@@ -133,8 +133,14 @@ impl Package<'_> {
         let Some(size) = self.point_type.point_size() else {
             return;
         };
-        let lines = usize::from(timing.lines.max(1));
-        for (i, p) in self.points.chunks_exact(size).enumerate() {
+        out.push_span(
+            self.points.len() / size,
+            self.timestamp_ns,
+            timing.interval_ps,
+            1,
+            timing.lines,
+        );
+        for p in self.points.chunks_exact(size) {
             let (x, y, z) = if size == 14 {
                 let v = |o: usize| i32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]) as f32;
                 (v(0), v(4), v(8))
@@ -147,10 +153,6 @@ impl Package<'_> {
             out.z_mm.push(z);
             out.reflectivity.push(p[size - 2]);
             out.tag.push(p[size - 1]);
-            out.echo.push(0);
-            out.line.push((i % lines) as u8);
-            out.time_ns
-                .push(self.timestamp_ns + (i as u64 * timing.interval_ps) / 1000);
         }
     }
 }

@@ -96,9 +96,9 @@ fn check_point(exp: &Value, p: &PointBuffer, i: usize, raw: &RawReturn, ctx: &st
     let ints = [
         u64::from(p.reflectivity[i]),
         u64::from(p.tag[i]),
-        u64::from(p.echo[i]),
-        u64::from(p.line[i]),
-        p.time_ns[i],
+        u64::from(p.echo(i).unwrap()),
+        u64::from(p.line(i).unwrap()),
+        p.time_ns(i).unwrap(),
     ];
     for (k, got) in ints.iter().enumerate() {
         assert_eq!(
