@@ -257,7 +257,6 @@ fn cartesian<const S: usize, const R: usize, const TAG: bool>(
     out.push_span(n, spread.base_ns, spread.interval_ps, R as u8, spread.lines);
     let t = out.grow(n);
     let word = |b: &[u8; S], o: usize| i32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
-    let mut empty = 0u64;
     let rows =
         t.x.as_chunks_mut::<R>()
             .0
@@ -269,19 +268,23 @@ fn cartesian<const S: usize, const R: usize, const TAG: bool>(
     for (((((x, y), z), refl), tag), s) in rows.zip(samples) {
         for e in 0..R {
             let o = e * (S / R);
-            let (xi, yi, zi) = (word(s, o), word(s, o + 4), word(s, o + 8));
             // i32 mm to f32: exact below 2^24 mm, the conversion the reference decode uses.
-            x[e] = xi as f32;
-            y[e] = yi as f32;
-            z[e] = zi as f32;
+            x[e] = word(s, o) as f32;
+            y[e] = word(s, o + 4) as f32;
+            z[e] = word(s, o + 8) as f32;
             refl[e] = s[o + 12];
             if TAG {
                 tag[e] = s[o + 13];
             }
-            empty += u64::from((xi | yi | zi) == 0);
         }
     }
-    empty
+    // "No return" counted afterwards over the f32 columns (i32 0 is exactly 0.0 and no
+    // i32 converts to -0.0): a branch-free pass the compiler vectorizes, cheaper than a
+    // compare per point inside the loop above.
+    let none = t.x.iter().zip(t.y.iter()).zip(t.z.iter());
+    none.map(|((x, y), z)| u32::from((*x == 0.0) & (*y == 0.0) & (*z == 0.0)))
+        .sum::<u32>()
+        .into()
 }
 
 fn to_cartesian(depth_mm: u32, theta_cdeg: u16, phi_cdeg: u16) -> (f32, f32, f32) {
