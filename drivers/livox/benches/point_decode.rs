@@ -3,7 +3,9 @@
 //! one reused `PointBuffer` cleared before each packet (x, y, z, reflectivity, tag per
 //! point; one span per packet from which echo, line and time follow). Baseline: memcpy of
 //! the same packet bytes.
-//! Both report Throughput::Elements(points) so criterion's points/s figures compare directly.
+//! Both report Throughput::Elements(points) so criterion's points/s figures compare directly,
+//! once in wall time and once in the bench thread's CPU time (`livox_point_decode_cpu`:
+//! steadier on the shared machine, where other processes hold the cores).
 //!
 //! Data: $TWINFUSE_SHARED_DATA/livox (default ../shared/data relative to the repo); if the
 //! capture is absent, prints a message and benchmarks nothing.
@@ -11,6 +13,7 @@
 use std::hint::black_box;
 use std::path::PathBuf;
 
+use criterion::measurement::Measurement;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pcap_file::pcap::PcapReader;
 use twinfuse_livox::{DeviceType, IntervalSource, PointBuffer, PointDecoder};
@@ -46,7 +49,19 @@ fn udp_payloads(path: &PathBuf) -> Vec<Vec<u8>> {
     out
 }
 
-fn bench(c: &mut Criterion) {
+#[path = "../../../benches/support/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::ThreadCpuTime;
+
+fn wall(c: &mut Criterion) {
+    bench(c, "livox_point_decode");
+}
+
+fn cpu(c: &mut Criterion<ThreadCpuTime>) {
+    bench(c, "livox_point_decode_cpu");
+}
+
+fn bench<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
     let path = capture();
     let packets: Vec<Vec<u8>> = udp_payloads(&path)
         .into_iter()
@@ -61,7 +76,7 @@ fn bench(c: &mut Criterion) {
         return;
     }
     let points = packets.len() as u64 * 96;
-    let mut group = c.benchmark_group("livox_point_decode");
+    let mut group = c.benchmark_group(group_name);
     group.throughput(Throughput::Elements(points));
 
     let mut dec = PointDecoder::new(DeviceType::Tele15, IntervalSource::Estimated);
@@ -91,5 +106,10 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+criterion_group!(wall_time, wall);
+criterion_group! {
+    name = cpu_time;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = cpu
+}
+criterion_main!(wall_time, cpu_time);
