@@ -1,5 +1,5 @@
 //! Per-device data decoder: checks each datagram, decodes its stamp, appends its points to a
-//! caller-owned [`PointBuffer`] with per-point times (nominal or estimated interval) or
+//! caller-owned [`PointBuffer`] with the span that times them (nominal or estimated interval) or
 //! returns its IMU sample, and counts packets, types and every error in [`DecodeStats`].
 
 use crate::data::imu::ImuSample;
