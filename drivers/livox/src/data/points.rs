@@ -1,8 +1,59 @@
 //! Point kernels: the samples of one checked packet appended to a caller-owned
-//! structure-of-arrays [`PointBuffer`], each return with its own time, line, echo and tag.
-//! Buffers are reused: after the first packets no call allocates.
+//! structure-of-arrays [`PointBuffer`]. The columns read from the wire (x, y, z,
+//! reflectivity, tag) are stored per return; echo, line and time follow from the return's
+//! index in its packet, so each packet stores one [`Span`] and they are computed where
+//! they are used. Buffers are reused: after the first packets no call allocates.
 
 use super::Layout;
+
+/// How the returns of one packet are numbered and timed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Span {
+    /// Index of the packet's first return in the buffer, and its number of returns.
+    pub first: usize,
+    pub returns: usize,
+    /// Time of the packet's first sample, ns, on the packet's clock (see `SensorTime`).
+    pub base_ns: u64,
+    /// Sample interval, ps.
+    pub interval_ps: u64,
+    /// Returns per sample (1, 2 or 3).
+    pub echoes: u8,
+    /// Scan lines of the device (sample i is on line i % lines); 0 or 1: one line.
+    pub lines: u8,
+}
+
+impl Span {
+    pub fn contains(&self, i: usize) -> bool {
+        i >= self.first && i - self.first < self.returns
+    }
+
+    /// Sample index inside the packet of return `i` (of the buffer).
+    #[inline]
+    pub fn sample(&self, i: usize) -> usize {
+        (i - self.first) / usize::from(self.echoes.max(1))
+    }
+
+    /// Index of return `i` inside its sample (0 single; 0-1 dual; 0-2 triple).
+    #[inline]
+    pub fn echo(&self, i: usize) -> u8 {
+        ((i - self.first) % usize::from(self.echoes.max(1))) as u8
+    }
+
+    /// Scan line of return `i`: its sample index modulo the device's line count.
+    #[inline]
+    pub fn line(&self, i: usize) -> u8 {
+        match self.lines {
+            0 | 1 => 0,
+            l => (self.sample(i) % usize::from(l)) as u8,
+        }
+    }
+
+    /// Sensor time of return `i`, ns: base + floor(sample x interval / 1000).
+    #[inline]
+    pub fn time_ns(&self, i: usize) -> u64 {
+        self.base_ns + (self.sample(i) as u64 * self.interval_ps) / 1000
+    }
+}
 
 /// Unorganized points, one entry per return, in the sensor frame.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -15,12 +66,8 @@ pub struct PointBuffer {
     pub reflectivity: Vec<u8>,
     /// Tag byte as sent (0 for data types 0 and 1, which have none); see [`Tag`].
     pub tag: Vec<u8>,
-    /// Index of the return inside its sample (0 single; 0-1 dual; 0-2 triple).
-    pub echo: Vec<u8>,
-    /// Scan line: sample index modulo the device's line count.
-    pub line: Vec<u8>,
-    /// Sensor time of the return, ns, on the packet's clock (see `SensorTime`).
-    pub time_ns: Vec<u64>,
+    /// One per packet appended, in order; they cover every return exactly once.
+    spans: Vec<Span>,
 }
 
 impl PointBuffer {
@@ -36,9 +83,7 @@ impl PointBuffer {
             z_mm: Vec::with_capacity(points),
             reflectivity: Vec::with_capacity(points),
             tag: Vec::with_capacity(points),
-            echo: Vec::with_capacity(points),
-            line: Vec::with_capacity(points),
-            time_ns: Vec::with_capacity(points),
+            spans: Vec::with_capacity(points / 96 + 1),
         }
     }
 
@@ -57,14 +102,54 @@ impl PointBuffer {
         self.z_mm.clear();
         self.reflectivity.clear();
         self.tag.clear();
-        self.echo.clear();
-        self.line.clear();
-        self.time_ns.clear();
+        self.spans.clear();
     }
 
     /// True when x = y = z = 0, the device's "no return" sample.
     pub fn is_empty_return(&self, i: usize) -> bool {
         self.x_mm.get(i) == Some(&0.0) && self.y_mm[i] == 0.0 && self.z_mm[i] == 0.0
+    }
+
+    pub fn spans(&self) -> &[Span] {
+        &self.spans
+    }
+
+    /// The span of return `i`.
+    pub fn span_of(&self, i: usize) -> Option<&Span> {
+        let k = self.spans.partition_point(|s| s.first + s.returns <= i);
+        self.spans.get(k).filter(|s| s.contains(i))
+    }
+
+    pub fn echo(&self, i: usize) -> Option<u8> {
+        self.span_of(i).map(|s| s.echo(i))
+    }
+
+    pub fn line(&self, i: usize) -> Option<u8> {
+        self.span_of(i).map(|s| s.line(i))
+    }
+
+    pub fn time_ns(&self, i: usize) -> Option<u64> {
+        self.span_of(i).map(|s| s.time_ns(i))
+    }
+
+    /// Starts the span of the next `returns` returns (whoever appends the columns: the
+    /// kernels here, the LVX2 reader, tests).
+    pub fn push_span(
+        &mut self,
+        returns: usize,
+        base_ns: u64,
+        interval_ps: u64,
+        echoes: u8,
+        lines: u8,
+    ) {
+        self.spans.push(Span {
+            first: self.x_mm.len(),
+            returns,
+            base_ns,
+            interval_ps,
+            echoes,
+            lines,
+        });
     }
 }
 
@@ -95,10 +180,33 @@ pub(crate) struct Spread {
     pub lines: u8,
 }
 
-impl Spread {
-    #[inline(always)]
-    fn time(&self, sample: usize) -> u64 {
-        self.base_ns + (sample as u64 * self.interval_ps) / 1000
+/// The new rows of the per-return columns after [`PointBuffer::grow`].
+struct Tail<'a> {
+    x: &'a mut [f32],
+    y: &'a mut [f32],
+    z: &'a mut [f32],
+    reflectivity: &'a mut [u8],
+    tag: &'a mut [u8],
+}
+
+impl PointBuffer {
+    /// Adds `n` zeroed rows to the columns read from the samples and hands them out as
+    /// slices: the kernels then write them in one fused pass with no per-point capacity or
+    /// bounds checks, and a reused buffer does not reallocate. The zero fill is a memset of
+    /// about 1.4 kB per packet.
+    fn grow(&mut self, n: usize) -> Tail<'_> {
+        let start = self.x_mm.len();
+        fn tail<T: Copy + Default>(v: &mut Vec<T>, start: usize, n: usize) -> &mut [T] {
+            v.resize(start + n, T::default());
+            v.get_mut(start..).unwrap_or_default()
+        }
+        Tail {
+            x: tail(&mut self.x_mm, start, n),
+            y: tail(&mut self.y_mm, start, n),
+            z: tail(&mut self.z_mm, start, n),
+            reflectivity: tail(&mut self.reflectivity, start, n),
+            tag: tail(&mut self.tag, start, n),
+        }
     }
 }
 
@@ -124,59 +232,59 @@ pub(crate) fn append(
         (false, false) => cartesian::<13, 1, false>(payload, spread, out),
         (false, true) => match layout.echoes {
             1 => cartesian::<14, 1, true>(payload, spread, out),
-            2 => cartesian::<14, 2, true>(payload, spread, out),
-            _ => cartesian::<14, 3, true>(payload, spread, out),
+            2 => cartesian::<28, 2, true>(payload, spread, out),
+            _ => cartesian::<42, 3, true>(payload, spread, out),
         },
         (true, false) => spherical_single::<9, false>(payload, spread, out),
         (true, true) => match layout.echoes {
             1 => spherical_single::<10, true>(payload, spread, out),
-            2 => spherical_multi::<2>(payload, spread, out),
-            _ => spherical_multi::<3>(payload, spread, out),
+            2 => spherical_multi::<16, 2>(payload, spread, out),
+            _ => spherical_multi::<22, 3>(payload, spread, out),
         },
     }
 }
 
-/// Cartesian types: every return is a contiguous block of `B` bytes (x, y, z, refl[, tag]),
-/// `R` blocks per sample. Each column is one pass over the fixed-size blocks; the iterators
-/// have an exact length, so `extend` writes straight into the reserved space with no
-/// per-point capacity or bounds checks. Returns the empty returns seen.
-fn cartesian<const B: usize, const R: usize, const TAG: bool>(
+/// Cartesian types: a sample of `S` bytes holds `R` contiguous returns (x, y, z, refl[,
+/// tag]) of `S / R` bytes. The length was checked once per packet, so `as_chunks` gives
+/// fixed-size samples and one fused pass writes every column with constant offsets.
+fn cartesian<const S: usize, const R: usize, const TAG: bool>(
     payload: &[u8],
     spread: Spread,
     out: &mut PointBuffer,
 ) -> u64 {
-    let (blocks, _) = payload.as_chunks::<B>();
-    let n = blocks.len();
-    let word = |b: &[u8; B], o: usize| i32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
-    out.x_mm.extend(blocks.iter().map(|b| word(b, 0) as f32));
-    out.y_mm.extend(blocks.iter().map(|b| word(b, 4) as f32));
-    out.z_mm.extend(blocks.iter().map(|b| word(b, 8) as f32));
-    out.reflectivity.extend(blocks.iter().map(|b| b[12]));
-    if TAG {
-        out.tag.extend(blocks.iter().map(|b| b[B - 1]));
-    } else {
-        out.tag.extend(core::iter::repeat_n(0, n));
+    let (samples, _) = payload.as_chunks::<S>();
+    let n = samples.len() * R;
+    out.push_span(n, spread.base_ns, spread.interval_ps, R as u8, spread.lines);
+    let t = out.grow(n);
+    let word = |b: &[u8; S], o: usize| i32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    let rows =
+        t.x.as_chunks_mut::<R>()
+            .0
+            .iter_mut()
+            .zip(t.y.as_chunks_mut::<R>().0)
+            .zip(t.z.as_chunks_mut::<R>().0)
+            .zip(t.reflectivity.as_chunks_mut::<R>().0)
+            .zip(t.tag.as_chunks_mut::<R>().0);
+    for (((((x, y), z), refl), tag), s) in rows.zip(samples) {
+        for e in 0..R {
+            let o = e * (S / R);
+            // i32 mm to f32: exact below 2^24 mm, the conversion the reference decode uses.
+            x[e] = word(s, o) as f32;
+            y[e] = word(s, o + 4) as f32;
+            z[e] = word(s, o + 8) as f32;
+            refl[e] = s[o + 12];
+            if TAG {
+                tag[e] = s[o + 13];
+            }
+        }
     }
-    let empty = blocks
-        .iter()
-        .filter(|b| (word(b, 0) | word(b, 4) | word(b, 8)) == 0)
-        .count();
-    sample_columns::<R>(n, spread, out);
-    empty as u64
-}
-
-/// Echo, line and time columns for `n` returns of `R` per sample, each one exact-length pass.
-fn sample_columns<const R: usize>(n: usize, spread: Spread, out: &mut PointBuffer) {
-    out.echo.extend((0..n).map(|k| (k % R) as u8));
-    match spread.lines {
-        0 | 1 => out.line.extend(core::iter::repeat_n(0, n)),
-        // The 6-line models, with a constant divisor.
-        6 => out.line.extend((0..n).map(|k| (k / R % 6) as u8)),
-        l => out
-            .line
-            .extend((0..n).map(|k| (k / R % usize::from(l)) as u8)),
-    }
-    out.time_ns.extend((0..n).map(|k| spread.time(k / R)));
+    // "No return" counted afterwards over the f32 columns (i32 0 is exactly 0.0 and no
+    // i32 converts to -0.0): a branch-free pass the compiler vectorizes, cheaper than a
+    // compare per point inside the loop above.
+    let none = t.x.iter().zip(t.y.iter()).zip(t.z.iter());
+    none.map(|((x, y), z)| u32::from((*x == 0.0) & (*y == 0.0) & (*z == 0.0)))
+        .sum::<u32>()
+        .into()
 }
 
 fn to_cartesian(depth_mm: u32, theta_cdeg: u16, phi_cdeg: u16) -> (f32, f32, f32) {
@@ -188,50 +296,71 @@ fn to_cartesian(depth_mm: u32, theta_cdeg: u16, phi_cdeg: u16) -> (f32, f32, f32
     ((r * st * cp) as f32, (r * st * sp) as f32, (r * ct) as f32)
 }
 
-fn push_point(out: &mut PointBuffer, xyz: (f32, f32, f32), refl: u8, tag: u8) {
-    out.x_mm.push(xyz.0);
-    out.y_mm.push(xyz.1);
-    out.z_mm.push(xyz.2);
-    out.reflectivity.push(refl);
-    out.tag.push(tag);
+/// One converted return into row `i` of the new rows.
+#[inline(always)]
+fn put(t: &mut Tail<'_>, i: usize, xyz: (f32, f32, f32), refl: u8, tag: u8) {
+    if let (Some(x), Some(y), Some(z), Some(r), Some(g)) = (
+        t.x.get_mut(i),
+        t.y.get_mut(i),
+        t.z.get_mut(i),
+        t.reflectivity.get_mut(i),
+        t.tag.get_mut(i),
+    ) {
+        (*x, *y, *z, *r, *g) = (xyz.0, xyz.1, xyz.2, refl, tag);
+    }
 }
 
 /// Types 1 and 3: depth u32, theta u16, phi u16, refl[, tag] per sample.
-fn spherical_single<const B: usize, const TAG: bool>(
+fn spherical_single<const S: usize, const TAG: bool>(
     payload: &[u8],
     spread: Spread,
     out: &mut PointBuffer,
 ) -> u64 {
-    let samples = payload.chunks_exact(B);
-    let n = samples.len();
+    let (samples, _) = payload.as_chunks::<S>();
+    out.push_span(
+        samples.len(),
+        spread.base_ns,
+        spread.interval_ps,
+        1,
+        spread.lines,
+    );
+    let mut t = out.grow(samples.len());
     let mut empty = 0;
-    for s in samples {
+    for (i, s) in samples.iter().enumerate() {
         let depth = u32_at(s, 0);
         empty += u64::from(depth == 0);
         let xyz = to_cartesian(depth, u16_at(s, 4), u16_at(s, 6));
-        push_point(out, xyz, s[8], if TAG { s[9] } else { 0 });
+        put(&mut t, i, xyz, s[8], if TAG { s[9] } else { 0 });
     }
-    sample_columns::<1>(n, spread, out);
     empty
 }
 
-/// Types 5 and 8: theta, phi shared by `R` (depth u32, refl, tag) returns.
-fn spherical_multi<const R: usize>(payload: &[u8], spread: Spread, out: &mut PointBuffer) -> u64 {
-    let size = 4 + 6 * R;
-    let samples = payload.chunks_exact(size);
-    let n = samples.len() * R;
+/// Types 5 and 8: theta, phi shared by `R` (depth u32, refl, tag) returns; `S = 4 + 6 R`.
+fn spherical_multi<const S: usize, const R: usize>(
+    payload: &[u8],
+    spread: Spread,
+    out: &mut PointBuffer,
+) -> u64 {
+    let (samples, _) = payload.as_chunks::<S>();
+    out.push_span(
+        samples.len() * R,
+        spread.base_ns,
+        spread.interval_ps,
+        R as u8,
+        spread.lines,
+    );
+    let mut t = out.grow(samples.len() * R);
     let mut empty = 0;
-    for s in samples {
+    for (k, s) in samples.iter().enumerate() {
         let (theta, phi) = (u16_at(s, 0), u16_at(s, 2));
         for e in 0..R {
             let o = 4 + 6 * e;
             let depth = u32_at(s, o);
             empty += u64::from(depth == 0);
             let xyz = to_cartesian(depth, theta, phi);
-            push_point(out, xyz, s[o + 4], s[o + 5]);
+            put(&mut t, k * R + e, xyz, s[o + 4], s[o + 5]);
         }
     }
-    sample_columns::<R>(n, spread, out);
     empty
 }
 
@@ -266,10 +395,60 @@ mod tests {
         };
         append(&payload, &layout, spread, &mut out);
         assert_eq!(out.x_mm, [0.0, 10.0, 20.0, 30.0, 40.0, 50.0]);
-        assert_eq!(out.echo, [0, 1, 0, 1, 0, 1]);
-        assert_eq!(out.line, [0, 0, 1, 1, 2, 2]);
-        assert_eq!(out.time_ns, [1000, 1000, 5167, 5167, 9334, 9334]);
+        let col = |f: fn(&PointBuffer, usize) -> Option<u64>| -> Vec<u64> {
+            (0..out.len()).map(|i| f(&out, i).unwrap()).collect()
+        };
+        assert_eq!(col(|b, i| b.echo(i).map(u64::from)), [0, 1, 0, 1, 0, 1]);
+        assert_eq!(col(|b, i| b.line(i).map(u64::from)), [0, 0, 1, 1, 2, 2]);
+        assert_eq!(
+            col(PointBuffer::time_ns),
+            [1000, 1000, 5167, 5167, 9334, 9334]
+        );
         assert_eq!(out.tag, [0x10, 0x20, 0x10, 0x20, 0x10, 0x20]);
+    }
+
+    /// Several packets in one buffer: each return finds its own packet's span, and echo,
+    /// line and time are the plain formula (k / R % lines, k % R, base + k * interval /
+    /// 1000) for odd intervals, every echo count and line counts 1, 6 and another.
+    #[test]
+    fn spans_give_each_return_its_packet_numbering() {
+        let mut out = PointBuffer::new();
+        let packets = [
+            (
+                1u8,
+                96usize,
+                4_167_000u64,
+                6u8,
+                1_726_588_075_299_964_555u64,
+            ),
+            (2, 96, 4_159_793, 6, 1_000),
+            (3, 90, 10_000_001, 1, 5),
+            (1, 1000, 999, 4, 77),
+        ];
+        for &(echoes, n, interval_ps, lines, base_ns) in &packets {
+            out.push_span(n, base_ns, interval_ps, echoes, lines);
+            for _ in 0..n {
+                out.x_mm.push(0.0);
+            }
+        }
+        let mut i = 0;
+        for &(echoes, n, interval_ps, lines, base_ns) in &packets {
+            let r = usize::from(echoes);
+            for k in 0..n {
+                let sample = k / r;
+                assert_eq!(out.echo(i), Some((k % r) as u8), "echo {i}");
+                let l = if lines <= 1 {
+                    0
+                } else {
+                    sample % usize::from(lines)
+                };
+                assert_eq!(out.line(i), Some(l as u8), "line {i}");
+                let t = base_ns + sample as u64 * interval_ps / 1000;
+                assert_eq!(out.time_ns(i), Some(t), "time {i}");
+                i += 1;
+            }
+        }
+        assert_eq!(out.time_ns(i), None);
     }
 
     #[test]
