@@ -103,3 +103,38 @@ fn without_forwarding_imu_records_are_counted_not_kept() {
     assert_eq!(src.report().imu_records, 44);
     assert_eq!(src.take_imu_records().count(), 0);
 }
+
+/// Through the daemon's replay: the processor forwards every placed IMU record to its nav
+/// observers (and nav sinks) as the packets arrive.
+#[test]
+fn replayed_tele15_imu_records_reach_the_nav_stream() {
+    use std::sync::{Arc, Mutex};
+    use twinfuse::config::Config;
+    use twinfuse::pipeline::{ReplayOptions, build_processor, replay};
+
+    let Some(pcap) = twinfuse_testdata::shared_data(TELE15) else {
+        return;
+    };
+    let mut s = SensorConfig::livox("tele15", LivoxConfig::new(LivoxModel::Tele15));
+    s.ptp_timescale = PtpTimescale::Utc;
+    let mut cfg = Config::parse("", "imu.toml".as_ref(), "".as_ref()).unwrap();
+    cfg.sensors = vec![s];
+    let mut p = build_processor(&cfg, &[]).unwrap();
+    let got = Arc::new(Mutex::new(Vec::new()));
+    let g = got.clone();
+    p.on_nav(move |r| g.lock().unwrap().push(r.clone()));
+    let opts = ReplayOptions {
+        speed: None,
+        progress: false,
+        queue_capacity: 64,
+    };
+    let report = replay(p, &[pcap], 100.0, &opts);
+    assert!(report.errors.is_empty());
+    let records = got.lock().unwrap();
+    assert_eq!(records.len(), 44);
+    assert!(records.iter().all(|r| matches!(r.data, NavData::Imu(_))
+        && r.stamp.source == ClockSource::Ptp
+        && &*r.device == "tele15"));
+    assert!(records.windows(2).all(|w| w[0].stamp.t < w[1].stamp.t));
+    assert_eq!(report.summary.livox[0].imu_records, 44);
+}

@@ -104,6 +104,17 @@ pub struct BatchSummary {
     pub last_sensor_ns: u64,
 }
 
+/// One nav record to the nav observer and every nav sink.
+fn emit_nav(r: NavRecord, on_nav: &mut Option<Hook<NavRecord>>, sinks: &[SinkHandle]) {
+    if let Some(cb) = on_nav {
+        cb(&r);
+    }
+    let item = SinkItem::Nav(Arc::new(r));
+    for s in sinks.iter().filter(|s| s.input == SinkInput::Nav) {
+        s.worker.try_send(item.clone());
+    }
+}
+
 pub struct Processor {
     router: Router,
     sources: Vec<OusterSource>,
@@ -152,7 +163,8 @@ impl Processor {
     }
 
     /// Adds a Livox device; its datagrams are claimed before the Ouster router sees them.
-    pub fn add_livox(&mut self, source: LivoxSource) {
+    pub fn add_livox(&mut self, mut source: LivoxSource) {
+        source.forward_imu();
         self.livox.push(source);
     }
 
@@ -247,13 +259,7 @@ impl Processor {
             ..
         } = self;
         for r in serial.take_released() {
-            if let Some(cb) = on_nav {
-                cb(&r);
-            }
-            let item = SinkItem::Nav(Arc::new(r));
-            for s in sinks.iter().filter(|s| s.input == SinkInput::Nav) {
-                s.worker.try_send(item.clone());
-            }
+            emit_nav(r, on_nav, sinks);
         }
     }
 
@@ -285,6 +291,11 @@ impl Processor {
             let t0 = Instant::now();
             if let Some(l) = self.livox.get_mut(i) {
                 l.handle(ch, d, origin);
+                // A Livox IMU sample is stamped by its packet, in packet order: it needs
+                // none of the serial devices' cross-log ordering.
+                for r in l.take_imu_records() {
+                    emit_nav(r, &mut self.on_nav, &self.sinks);
+                }
             }
             self.decode_time += t0.elapsed();
             return;

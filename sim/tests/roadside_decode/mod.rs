@@ -44,7 +44,7 @@ pub fn read_livox(path: &Path, device: DeviceType) -> (Vec<LivoxPacket>, u64) {
             .map(|i| {
                 (
                     [buf.x_mm[i], buf.y_mm[i], buf.z_mm[i]].map(|v| f64::from(v) * 1e-3),
-                    buf.time_ns[i],
+                    buf.time_ns(i).expect("decoded return has a time"),
                 )
             })
             .collect();
