@@ -15,6 +15,7 @@ use twinfuse::pipeline::serial_replay::{
 use twinfuse::pipeline::{ReplayOptions, add_sinks, build_processor, load_sensors, replay};
 
 mod demo;
+mod evaluate;
 mod georef;
 mod report;
 mod run;
@@ -99,6 +100,9 @@ enum Command {
         #[arg(long)]
         inverse: bool,
     },
+    /// Compare the roadside guarantee stage's output with a simulated scenario's ground
+    /// truth: position residuals, time-guarantee correctness, false guarantees.
+    Evaluate(evaluate::EvaluateArgs),
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -121,6 +125,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(args) => demo::cmd_demo(&args),
         Command::Sim(args) => demo::cmd_sim(&args),
         Command::Georef { zone, inverse } => georef::cmd_georef(zone, inverse),
+        Command::Evaluate(args) => evaluate::cmd_evaluate(&args),
     }
 }
 

@@ -130,6 +130,7 @@ fn demo_config(sim: &Simulation, hosts: &[String], opts: &DemoOptions) -> Config
             png_row_scale: 4,
         }],
         serial: Vec::new(),
+        roadside: None,
         base_dir: PathBuf::new(),
     }
 }

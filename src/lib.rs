@@ -14,6 +14,7 @@ pub mod ingest;
 pub mod map4d;
 pub mod nav;
 pub mod pipeline;
+pub mod roadside;
 pub mod scan;
 pub mod sink;
 pub mod time;

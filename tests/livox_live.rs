@@ -52,6 +52,7 @@ fn avia_and_horizon_live_with_a_device_that_stops_and_comes_back() {
         fusion: None,
         serial: Vec::new(),
         sinks: Vec::new(),
+        roadside: None,
         base_dir: PathBuf::new(),
     };
     let batches = Arc::new(Mutex::new(Vec::new()));

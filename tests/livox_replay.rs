@@ -40,6 +40,7 @@ fn config(sensors: Vec<SensorConfig>) -> Config {
         fusion: None,
         serial: Vec::new(),
         sinks: Vec::new(),
+        roadside: None,
         base_dir: PathBuf::new(),
     }
 }

@@ -92,6 +92,10 @@ pub struct TimeGuarantee {
     /// The refined offset in frame periods: the mobile frame's true time is its stamp plus
     /// this many periods.
     pub offset_frames: f64,
+    /// One-sigma uncertainty of `offset_frames` (frame periods) from the scatter of the
+    /// per-point squared distances around the minimum (delta method on the parabola's
+    /// vertex, see [`vertex_sigma`]); infinite when no parabola was fitted.
+    pub offset_sigma_frames: f64,
     /// Best mean square over the best mean square two or more frames away (1 if none).
     pub ratio: f64,
     /// 3 x the smallest eigenvalue of the planarity-weighted scatter matrix of the surface
@@ -144,6 +148,7 @@ impl TimeSettings {
             overlap,
             best: 0,
             offset_frames: 0.0,
+            offset_sigma_frames: f64::INFINITY,
             ratio: 1.0,
             isotropy: 0.0,
             verdict: TimeVerdict::NotGuaranteed(TimeReason::NoOverlap),
@@ -182,6 +187,13 @@ impl TimeSettings {
             _ => None,
         };
         out.offset_frames = f64::from(out.best) + refined.unwrap_or(0.0);
+        if refined.is_some()
+            && let (Some(l), Some(row_r)) = (neighbours.0, d2.get(neighbours.1))
+            && let (Some(row_l), Some(row_0)) = (d2.get(l), d2.get(bi))
+        {
+            out.offset_sigma_frames =
+                vertex_sigma([row_l, row_0, row_r], &in_overlap, max_sq).min(0.5);
+        }
         out.verdict = if refined.is_none() {
             TimeVerdict::NotGuaranteed(TimeReason::MinimumAtEdge { offset: out.best })
         } else if out.ratio > self.max_ratio {
@@ -236,4 +248,39 @@ impl TimeSettings {
         let eig = SymmetricEigen::new(scatter / weight);
         (3.0 * eig.eigenvalues.min()).clamp(0.0, 1.0)
     }
+}
+
+/// One-sigma uncertainty (frame periods) of the parabola vertex through the mean squares at
+/// offsets -1, 0, +1 around the minimum. With a = m(-1) - m(0) and b = m(+1) - m(0) the vertex
+/// is 0.5 (a - b) / (a + b); a and b are means over the overlap of per-point differences of
+/// squared distances, so their variances and covariance come from those per-point
+/// differences (the static scene cancels in them). Points are taken as independent, which
+/// neighbouring points on one object are not: callers add a floor for that.
+fn vertex_sigma(rows: [&Vec<f32>; 3], in_overlap: &[bool], max_sq: f32) -> f64 {
+    let [l, c, r] = rows;
+    let (mut n, mut sa, mut sb, mut saa, mut sbb, mut sab) = (0f64, 0f64, 0f64, 0f64, 0f64, 0f64);
+    for (((&dl, &d0), &dr), _) in l.iter().zip(c).zip(r).zip(in_overlap).filter(|(_, o)| **o) {
+        let d0 = f64::from(d0.min(max_sq));
+        let a = f64::from(dl.min(max_sq)) - d0;
+        let b = f64::from(dr.min(max_sq)) - d0;
+        n += 1.0;
+        sa += a;
+        sb += b;
+        saa += a * a;
+        sbb += b * b;
+        sab += a * b;
+    }
+    if n < 2.0 {
+        return f64::INFINITY;
+    }
+    let (a, b) = (sa / n, sb / n);
+    let var_a = (saa / n - a * a).max(0.0) / n;
+    let var_b = (sbb / n - b * b).max(0.0) / n;
+    let cov = (sab / n - a * b) / n;
+    let s = a + b;
+    if s <= 0.0 {
+        return f64::INFINITY;
+    }
+    let var = (b * b * var_a + a * a * var_b - 2.0 * a * b * cov) / s.powi(4);
+    var.max(0.0).sqrt()
 }

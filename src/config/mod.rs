@@ -4,6 +4,7 @@
 
 mod extrinsic;
 mod livox;
+mod roadside;
 mod serial;
 mod validate;
 
@@ -14,6 +15,7 @@ use serde::Deserialize;
 
 pub use extrinsic::Extrinsic;
 pub use livox::{LivoxConfig, LivoxModel};
+pub use roadside::{BaseMapSource, FixedPose, GicpConfig, MapFrameConfig, RoadsideConfig};
 pub use serial::{SerialConfigure, SerialDeviceConfig, SerialKind, UBLOX_MESSAGES};
 
 /// A config error that names the file and the key (or the TOML position).
@@ -48,6 +50,9 @@ pub struct Config {
     /// Serial devices (u-blox GNSS, Xsens AHRS).
     #[serde(default)]
     pub serial: Vec<SerialDeviceConfig>,
+    /// The spatiotemporal guarantee of a probe scanner by a fixed one (issue 7).
+    #[serde(default)]
+    pub roadside: Option<RoadsideConfig>,
     /// Where the file was read from; relative paths inside are taken from its folder.
     #[serde(skip)]
     pub base_dir: PathBuf,

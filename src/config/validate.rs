@@ -101,6 +101,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
         }
     }
     super::serial::validate_serial(&cfg.serial)?;
+    super::roadside::validate(cfg)?;
     for (i, s) in cfg.sinks.iter().enumerate() {
         let nav = s.input == super::SinkInput::Nav;
         if nav != s.formats.contains(&super::SinkFormat::Jsonl) || (nav && s.formats.len() > 1) {

@@ -40,6 +40,8 @@ pub enum BuildError {
     Fusion(#[from] super::fusion_stage::FusionSetupError),
     #[error(transparent)]
     Serial(#[from] super::serial_source::SerialSetupError),
+    #[error(transparent)]
+    Roadside(#[from] crate::roadside::RoadsideSetupError),
     #[error("fusion: sensors have different frame rates ({0} Hz and {1} Hz)")]
     MixedRates(u32, u32),
     #[error("sink[{index}] at {path}: {message}")]
@@ -134,7 +136,22 @@ fn fetch_over_http(s: &SensorConfig, host: &str) -> Result<SensorInfo, BuildErro
 pub fn build_processor(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor, BuildError> {
     let mut p = build_ouster(&cfg.ouster_only(), setups)?;
     super::livox_build::add_livox_sources(cfg, &mut p);
+    add_roadside(cfg, &mut p)?;
     Ok(p)
+}
+
+/// Sets up the roadside guarantee stage when `cfg` has a `[roadside]` section and holds its
+/// scanners (live builds the Ouster part from an Ouster-only config and calls this with the
+/// full one).
+pub fn add_roadside(cfg: &Config, p: &mut Processor) -> Result<(), BuildError> {
+    let present = cfg
+        .roadside
+        .as_ref()
+        .is_some_and(|r| cfg.sensor_index(&r.fixed).is_some());
+    if present && let Some(stage) = crate::roadside::RoadsideStage::from_config(cfg)? {
+        p.set_roadside(stage);
+    }
+    Ok(())
 }
 
 fn build_ouster(cfg: &Config, setups: &[SensorSetup]) -> Result<Processor, BuildError> {

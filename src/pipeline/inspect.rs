@@ -140,6 +140,7 @@ pub fn config_for_metadata(files: &[PathBuf]) -> Config {
         fusion: None,
         sinks: Vec::new(),
         serial: Vec::new(),
+        roadside: None,
         base_dir: PathBuf::new(),
     }
 }

@@ -20,6 +20,8 @@ use super::route::{Channel, Router};
 use super::serial_source::{SerialDeviceReport, SerialInput};
 use crate::ingest::SerialChunk;
 use crate::nav::{NavRecord, OrderStats};
+use crate::roadside::record::GuaranteeRecord;
+use crate::roadside::{RoadsideStage, RoadsideStats};
 
 /// At most this many decode errors are logged per sensor; the rest are only counted.
 const LOGGED_ERRORS_PER_SENSOR: u64 = 20;
@@ -89,6 +91,8 @@ pub struct ProcessorSummary {
     pub livox: Vec<LivoxReport>,
     /// One entry per Livox frame, when a frame log was asked for.
     pub livox_frames: Vec<BatchSummary>,
+    /// The roadside guarantee stage's counts, when it ran.
+    pub roadside: Option<RoadsideStats>,
 }
 
 /// One Livox frame's summary, kept when a frame log is asked for (`inspect`).
@@ -122,6 +126,8 @@ pub struct Processor {
     on_scan: Option<Hook<Scan>>,
     serial: SerialInput,
     on_nav: Option<Hook<NavRecord>>,
+    roadside: Option<RoadsideStage>,
+    on_guarantee: Option<Hook<GuaranteeRecord>>,
 }
 
 impl Processor {
@@ -144,6 +150,8 @@ impl Processor {
             on_scan: None,
             serial: SerialInput::default(),
             on_nav: None,
+            roadside: None,
+            on_guarantee: None,
         }
     }
 
@@ -205,6 +213,20 @@ impl Processor {
         &mut self.serial
     }
 
+    /// Runs the roadside guarantee stage on its two Livox scanners and the nav stream.
+    pub fn set_roadside(&mut self, stage: RoadsideStage) {
+        self.roadside = Some(stage);
+    }
+
+    pub fn roadside(&self) -> Option<&RoadsideStage> {
+        self.roadside.as_ref()
+    }
+
+    /// Called with every roadside guarantee record (tests, tools).
+    pub fn on_guarantee(&mut self, f: impl FnMut(&GuaranteeRecord) + Send + 'static) {
+        self.on_guarantee = Some(Box::new(f));
+    }
+
     /// Called with every nav record as it goes to the sinks, in sample-time order.
     pub fn on_nav(&mut self, f: impl FnMut(&NavRecord) + Send + 'static) {
         self.on_nav = Some(Box::new(f));
@@ -237,11 +259,15 @@ impl Processor {
             serial,
             sinks,
             on_nav,
+            roadside,
             ..
         } = self;
         for r in serial.take_released() {
             if let Some(cb) = on_nav {
                 cb(&r);
+            }
+            if let Some(stage) = roadside {
+                stage.push_nav(&r);
             }
             let item = SinkItem::Nav(Arc::new(r));
             for s in sinks.iter().filter(|s| s.input == SinkInput::Nav) {
@@ -328,6 +354,22 @@ impl Processor {
             self.drain_batches(i);
         }
         self.run_fusion(now);
+        self.run_roadside(now);
+    }
+
+    fn run_roadside(&mut self, now: Timestamp) {
+        let Self {
+            roadside,
+            on_guarantee,
+            ..
+        } = self;
+        if let Some(stage) = roadside {
+            stage.poll(now, |r| {
+                if let Some(cb) = on_guarantee {
+                    cb(r);
+                }
+            });
+        }
     }
 
     fn drain_batches(&mut self, i: usize) {
@@ -347,8 +389,18 @@ impl Processor {
             if let Some(cb) = &mut self.on_batch {
                 cb(&b);
             }
-            if self.sinks.iter().any(|s| s.input == SinkInput::Points) {
-                self.send(SinkInput::Points, SinkItem::Points(Arc::new(b)));
+            let to_sinks = self.sinks.iter().any(|s| s.input == SinkInput::Points);
+            match &mut self.roadside {
+                Some(stage) if stage.wants(b.sensor) => {
+                    if to_sinks {
+                        self.send(SinkInput::Points, SinkItem::Points(Arc::new(b.clone())));
+                    }
+                    if let Some(stage) = &mut self.roadside {
+                        stage.push_batch(b);
+                    }
+                }
+                _ if to_sinks => self.send(SinkInput::Points, SinkItem::Points(Arc::new(b))),
+                _ => {}
             }
         }
     }
@@ -374,6 +426,7 @@ impl Processor {
         self.run_fusion(far);
         let serial = self.serial.finish();
         self.send_nav();
+        let roadside = self.finish_roadside();
         let sinks = self.sinks.drain(..).map(|s| s.worker.close()).collect();
         ProcessorSummary {
             datagrams: self.datagrams,
@@ -407,7 +460,26 @@ impl Processor {
             livox_frames: std::mem::take(&mut self.batch_log),
             serial,
             nav_order: self.serial.order_stats(),
+            roadside,
         }
+    }
+
+    fn finish_roadside(&mut self) -> Option<RoadsideStats> {
+        let Self {
+            roadside,
+            on_guarantee,
+            ..
+        } = self;
+        let stage = roadside.as_mut()?;
+        if let Err(e) = stage.finish(|r| {
+            if let Some(cb) = on_guarantee {
+                cb(r);
+            }
+        }) {
+            stage.stats.output_errors += 1;
+            tracing::error!("roadside: {e}");
+        }
+        Some(stage.stats.clone())
     }
 
     fn accept_scan(&mut self, sensor: usize, scan: Scan) {

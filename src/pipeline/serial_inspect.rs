@@ -116,6 +116,7 @@ pub fn inspect_serial_log(
         fusion: None,
         sinks: Vec::new(),
         serial: vec![SerialDeviceConfig::new(name, kind, path)],
+        roadside: None,
         base_dir: Default::default(),
     };
     let mut p = build_processor(&cfg, &[])?;

@@ -1,0 +1,371 @@
+//! `[roadside]`: the spatiotemporal guarantee of issue 7. A fixed, surveyed Livox vouches for
+//! a probe vehicle's Livox (position by G-ICP, time by the RMSE curve); this section names the
+//! four devices, the fixed scanner's pose, the map frame and every threshold of the stages.
+
+use std::path::PathBuf;
+
+use serde::Deserialize;
+
+use super::{Config, SensorKind};
+
+type Fault = (String, String);
+
+/// The fixed scanner's pose as surveyed: JGD2011 position of the LiDAR origin (ellipsoidal
+/// height) and its heading (clockwise from true north), pitch and roll.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FixedPose {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub h_m: f64,
+    pub heading_deg: f64,
+    #[serde(default)]
+    pub pitch_deg: f64,
+    #[serde(default)]
+    pub roll_deg: f64,
+}
+
+/// The map frame: a JPRCS zone or a local ENU plane at a surveyed origin.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, untagged)]
+pub enum MapFrameConfig {
+    Jprcs { jprcs_zone: u8 },
+    Enu { enu_origin: [f64; 3] },
+}
+
+/// Where the base map comes from.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, untagged)]
+pub enum BaseMapSource {
+    /// Built from the fixed scanner's first `seconds`.
+    Seconds { seconds: f64 },
+    /// Loaded from a PCD (x, y, z in the map frame minus the site origin).
+    Pcd { pcd: PathBuf },
+}
+
+/// G-ICP of the mobile cloud against the base map.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GicpConfig {
+    /// Voxel leaf of the mobile cloud before G-ICP, metres.
+    #[serde(default = "default_gicp_voxel")]
+    pub voxel_m: f32,
+    /// Neighbours per covariance.
+    #[serde(default = "default_gicp_k")]
+    pub k: usize,
+    #[serde(default = "default_gicp_corr")]
+    pub max_correspondence_m: f64,
+    #[serde(default = "default_gicp_iter")]
+    pub max_iterations: usize,
+    #[serde(default = "default_inlier")]
+    pub min_inlier_ratio: f64,
+    #[serde(default = "default_eig")]
+    pub min_relative_eigenvalue: f64,
+}
+
+impl Default for GicpConfig {
+    fn default() -> Self {
+        Self {
+            voxel_m: default_gicp_voxel(),
+            k: default_gicp_k(),
+            max_correspondence_m: default_gicp_corr(),
+            max_iterations: default_gicp_iter(),
+            min_inlier_ratio: default_inlier(),
+            min_relative_eigenvalue: default_eig(),
+        }
+    }
+}
+
+fn default_gicp_voxel() -> f32 {
+    0.2
+}
+fn default_gicp_k() -> usize {
+    20
+}
+fn default_gicp_corr() -> f64 {
+    1.5
+}
+fn default_gicp_iter() -> usize {
+    30
+}
+fn default_inlier() -> f64 {
+    twinfuse_spatial::Gicp::default().min_inlier_ratio
+}
+fn default_eig() -> f64 {
+    twinfuse_spatial::Gicp::default().min_relative_eigenvalue
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RoadsideConfig {
+    /// Livox sensor names of the fixed roadside scanner and the probe's scanner.
+    pub fixed: String,
+    pub probe: String,
+    /// Serial device names of the probe's GNSS receiver (lever arm applied by nav) and AHRS.
+    pub gnss: String,
+    pub ahrs: String,
+    pub fixed_pose: FixedPose,
+    pub map_frame: MapFrameConfig,
+    /// Subtracted from map coordinates inside the stage so f32 clouds keep millimetres;
+    /// default the fixed scanner's position.
+    #[serde(default)]
+    pub site_origin: Option<[f64; 3]>,
+    /// Voxel leaf of the fixed frames, the base map and the 4D map (0.02, 0.05, 0.10).
+    #[serde(default = "default_voxel")]
+    pub voxel_m: f64,
+    pub base_map: BaseMapSource,
+    /// Base-map voxels must be seen in this share of its frames (passers-by are not).
+    #[serde(default = "default_min_fraction")]
+    pub base_map_min_fraction: f32,
+    /// A fixed point with no base-map point this close is dynamic.
+    #[serde(default = "default_dynamic_radius")]
+    pub dynamic_radius_m: f32,
+    /// Mobile points farther than this from the probe's LiDAR are removed.
+    #[serde(default = "default_max_range")]
+    pub max_range_m: f32,
+    /// Euclidean clustering tolerance and smallest cluster.
+    #[serde(default = "default_cluster_tol")]
+    pub cluster_tolerance_m: f32,
+    #[serde(default = "default_cluster_min")]
+    pub cluster_min_points: usize,
+    /// Clusters within this horizontal distance of the GNSS hint are candidates.
+    #[serde(default = "default_gate")]
+    pub identify_gate_m: f32,
+    /// The probe vehicle's outer size (length, width, height).
+    pub vehicle_size_m: [f32; 3],
+    /// A cluster fits when each extent lies in [min_fraction x size, size + margin]: the
+    /// fixed scanner sees only the sides facing it.
+    #[serde(default = "default_size_min_fraction")]
+    pub vehicle_size_min_fraction: f32,
+    #[serde(default = "default_size_margin")]
+    pub vehicle_size_margin_m: f32,
+    /// Centre of the vehicle body in the vehicle frame (where the identified centroid is
+    /// put for the initial alignment).
+    #[serde(default)]
+    pub body_centre_in_vehicle_m: [f64; 3],
+    #[serde(default)]
+    pub gicp: GicpConfig,
+    /// Fixed frames at offsets -k..+k of the mobile stamp enter the time guarantee; default
+    /// the search window in frames plus one (a neighbour for the parabola at its edge).
+    #[serde(default)]
+    pub time_k: Option<u32>,
+    /// Half-width of the time search window; default `mobile_clock_sigma_ms` (NTP's 100 ms).
+    #[serde(default)]
+    pub time_window_ms: Option<f64>,
+    #[serde(default = "default_time_dist")]
+    pub time_max_distance_m: f32,
+    #[serde(default = "default_time_ratio")]
+    pub time_max_ratio: f64,
+    #[serde(default = "default_time_iso")]
+    pub time_min_isotropy: f64,
+    /// Added in quadrature to the time guarantee's statistical sigma (correlated points).
+    #[serde(default = "default_time_floor")]
+    pub time_sigma_floor_ms: f64,
+    /// The stated uncertainty of the mobile stamps before the guarantee.
+    #[serde(default = "default_mobile_sigma")]
+    pub mobile_clock_sigma_ms: f64,
+    /// Dynamic-layer voxels expire this long after their time bin.
+    #[serde(default = "default_ttl")]
+    pub dynamic_ttl_s: f64,
+    /// Where guarantee.jsonl, map.pcd, map.png and map.json go.
+    pub output: PathBuf,
+}
+
+fn default_voxel() -> f64 {
+    0.05
+}
+fn default_min_fraction() -> f32 {
+    0.5
+}
+fn default_dynamic_radius() -> f32 {
+    0.2
+}
+fn default_max_range() -> f32 {
+    40.0
+}
+fn default_cluster_tol() -> f32 {
+    0.3
+}
+fn default_cluster_min() -> usize {
+    20
+}
+fn default_gate() -> f32 {
+    3.0
+}
+fn default_size_min_fraction() -> f32 {
+    0.3
+}
+fn default_size_margin() -> f32 {
+    0.5
+}
+fn default_time_dist() -> f32 {
+    1.0
+}
+fn default_time_ratio() -> f64 {
+    twinfuse_spatial::TimeSettings::default().max_ratio
+}
+fn default_time_iso() -> f64 {
+    twinfuse_spatial::TimeSettings::default().min_isotropy
+}
+fn default_time_floor() -> f64 {
+    5.0
+}
+fn default_mobile_sigma() -> f64 {
+    100.0
+}
+fn default_ttl() -> f64 {
+    10.0
+}
+
+impl RoadsideConfig {
+    /// k of the time window for frames of `period_ns`.
+    pub fn time_k_for(&self, period_ns: i64) -> u32 {
+        self.time_k.unwrap_or_else(|| {
+            let window_ns = self.time_window_ms.unwrap_or(self.mobile_clock_sigma_ms) * 1e6;
+            ((window_ns / period_ns.max(1) as f64).ceil() as u32).saturating_add(1)
+        })
+    }
+}
+
+fn key(k: &str) -> String {
+    format!("roadside.{k}")
+}
+
+fn positive(v: f64, k: &str) -> Result<(), Fault> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err((key(k), format!("must be a positive number, got {v}")))
+    }
+}
+
+pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
+    let Some(r) = &cfg.roadside else {
+        return Ok(());
+    };
+    for (k, name) in [("fixed", &r.fixed), ("probe", &r.probe)] {
+        match cfg.sensors.iter().find(|s| &s.name == name) {
+            None => return Err((key(k), format!("no sensor named `{name}`"))),
+            Some(s) if s.kind != SensorKind::Livox => {
+                return Err((key(k), format!("`{name}` is not a Livox sensor")));
+            }
+            Some(_) => {}
+        }
+    }
+    if r.fixed == r.probe {
+        return Err((key("probe"), "must differ from `fixed`".into()));
+    }
+    for (k, name) in [("gnss", &r.gnss), ("ahrs", &r.ahrs)] {
+        if cfg.serial_index(name).is_none() {
+            return Err((key(k), format!("no serial device named `{name}`")));
+        }
+    }
+    let p = &r.fixed_pose;
+    let pose = [
+        ("lat_deg", p.lat_deg),
+        ("lon_deg", p.lon_deg),
+        ("h_m", p.h_m),
+        ("heading_deg", p.heading_deg),
+        ("pitch_deg", p.pitch_deg),
+        ("roll_deg", p.roll_deg),
+    ];
+    if let Some((k, v)) = pose.iter().find(|(_, v)| !v.is_finite()) {
+        return Err((key(&format!("fixed_pose.{k}")), format!("not finite: {v}")));
+    }
+    if !(-90.0..=90.0).contains(&p.lat_deg) {
+        return Err((key("fixed_pose.lat_deg"), "must be in -90..=90".into()));
+    }
+    match r.map_frame {
+        MapFrameConfig::Jprcs { jprcs_zone } if !(1..=19).contains(&jprcs_zone) => {
+            return Err((key("map_frame.jprcs_zone"), "must be 1..=19".into()));
+        }
+        MapFrameConfig::Enu { enu_origin } if !enu_origin.iter().all(|v| v.is_finite()) => {
+            return Err((key("map_frame.enu_origin"), "values must be finite".into()));
+        }
+        _ => {}
+    }
+    if let Some(o) = r.site_origin
+        && !o.iter().all(|v| v.is_finite())
+    {
+        return Err((key("site_origin"), "values must be finite".into()));
+    }
+    if !(r.voxel_m > 0.0 && r.voxel_m <= 1.0) {
+        return Err((
+            key("voxel_m"),
+            "must be in (0, 1] m (0.02, 0.05, 0.10)".into(),
+        ));
+    }
+    match &r.base_map {
+        BaseMapSource::Seconds { seconds } => positive(*seconds, "base_map.seconds")?,
+        BaseMapSource::Pcd { pcd } if pcd.as_os_str().is_empty() => {
+            return Err((key("base_map.pcd"), "must name a file".into()));
+        }
+        BaseMapSource::Pcd { .. } => {}
+    }
+    if !(0.0..=1.0).contains(&r.base_map_min_fraction) {
+        return Err((key("base_map_min_fraction"), "must be in 0..=1".into()));
+    }
+    positive(f64::from(r.dynamic_radius_m), "dynamic_radius_m")?;
+    positive(f64::from(r.max_range_m), "max_range_m")?;
+    positive(f64::from(r.cluster_tolerance_m), "cluster_tolerance_m")?;
+    if r.cluster_min_points == 0 {
+        return Err((key("cluster_min_points"), "must be at least 1".into()));
+    }
+    positive(f64::from(r.identify_gate_m), "identify_gate_m")?;
+    for (i, v) in r.vehicle_size_m.iter().enumerate() {
+        positive(f64::from(*v), &format!("vehicle_size_m[{i}]"))?;
+    }
+    if !(0.0..=1.0).contains(&r.vehicle_size_min_fraction) {
+        return Err((key("vehicle_size_min_fraction"), "must be in 0..=1".into()));
+    }
+    if !(r.vehicle_size_margin_m.is_finite() && r.vehicle_size_margin_m >= 0.0) {
+        return Err((key("vehicle_size_margin_m"), "must be >= 0".into()));
+    }
+    if !r.body_centre_in_vehicle_m.iter().all(|v| v.is_finite()) {
+        return Err((
+            key("body_centre_in_vehicle_m"),
+            "values must be finite".into(),
+        ));
+    }
+    let g = &r.gicp;
+    positive(f64::from(g.voxel_m), "gicp.voxel_m")?;
+    if g.k < 3 {
+        return Err((key("gicp.k"), "must be at least 3".into()));
+    }
+    positive(g.max_correspondence_m, "gicp.max_correspondence_m")?;
+    if g.max_iterations == 0 {
+        return Err((key("gicp.max_iterations"), "must be at least 1".into()));
+    }
+    if !(0.0..=1.0).contains(&g.min_inlier_ratio) {
+        return Err((key("gicp.min_inlier_ratio"), "must be in 0..=1".into()));
+    }
+    if !(g.min_relative_eigenvalue.is_finite() && g.min_relative_eigenvalue >= 0.0) {
+        return Err((key("gicp.min_relative_eigenvalue"), "must be >= 0".into()));
+    }
+    if let Some(k) = r.time_k
+        && !(1..=50).contains(&k)
+    {
+        return Err((key("time_k"), "must be 1..=50".into()));
+    }
+    if let Some(w) = r.time_window_ms {
+        positive(w, "time_window_ms")?;
+    }
+    positive(f64::from(r.time_max_distance_m), "time_max_distance_m")?;
+    if !(r.time_max_ratio > 0.0 && r.time_max_ratio <= 1.0) {
+        return Err((key("time_max_ratio"), "must be in (0, 1]".into()));
+    }
+    if !(0.0..=1.0).contains(&r.time_min_isotropy) {
+        return Err((key("time_min_isotropy"), "must be in 0..=1".into()));
+    }
+    if !(r.time_sigma_floor_ms.is_finite() && r.time_sigma_floor_ms >= 0.0) {
+        return Err((key("time_sigma_floor_ms"), "must be >= 0".into()));
+    }
+    positive(r.mobile_clock_sigma_ms, "mobile_clock_sigma_ms")?;
+    if !(r.dynamic_ttl_s.is_finite() && r.dynamic_ttl_s >= 0.0) {
+        return Err((key("dynamic_ttl_s"), "must be >= 0".into()));
+    }
+    if r.output.as_os_str().is_empty() {
+        return Err((key("output"), "must name a directory".into()));
+    }
+    Ok(())
+}

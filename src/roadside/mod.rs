@@ -1,0 +1,516 @@
+//! The spatiotemporal guarantee stage of the loop (issue 7): a fixed, surveyed roadside Livox
+//! vouches for a probe vehicle's Livox. Per mobile frame: identification with the GNSS hint,
+//! initial alignment with the AHRS, data cleaning, G-ICP (position), the RMSE curve over the
+//! fixed frames around its stamp (time), then integration of guaranteed frames into the 4D map.
+//!
+//! Steps live in their own modules (buffers, preprocess, identify, register, timeguard,
+//! integrate); this one orders them, counts why frames fail and writes the records.
+
+pub mod buffers;
+mod cpu;
+pub mod identify;
+pub mod integrate;
+pub mod preprocess;
+mod reasons;
+pub mod record;
+pub mod register;
+pub mod settings;
+pub mod synthetic;
+pub mod timeguard;
+mod topview;
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Vector3};
+use twinfuse_spatial::{
+    BaseMap, BaseMapBuilder, IndexedCloud, Point, PositionVerdict, TimeVerdict, VoxelGrid,
+};
+
+use crate::batch::PointBatch;
+use crate::config::{BaseMapSource, Config, RoadsideConfig};
+use crate::map4d::{Map4d, Region};
+use crate::nav::NavRecord;
+use crate::scan::SensorId;
+use crate::time::Timestamp;
+
+use buffers::{FixedFrames, NavHistory, PendingMobile};
+use cpu::ThreadCpu;
+use preprocess::{BaseMapState, FixedPreprocessor, level_mobile};
+use record::{
+    FramePoints, GeodeticOut, GuaranteeLog, GuaranteeRecord, MAP_INFO_FILE, MAP_PCD_FILE,
+    MAP_PNG_FILE, MapInfo, OutputError,
+};
+pub use settings::{SetupError, StageSettings};
+
+/// Why frames were not guaranteed, and what was integrated, over the run.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RoadsideStats {
+    pub fixed_frames: u64,
+    pub mobile_frames: u64,
+    pub guaranteed: u64,
+    pub position_guaranteed: u64,
+    pub time_guaranteed: u64,
+    pub no_base_map: u64,
+    pub no_nav: u64,
+    pub no_fixed_frame: u64,
+    pub period_mismatch: u64,
+    pub not_identified: u64,
+    pub position_not_guaranteed: u64,
+    pub time_not_guaranteed: u64,
+    pub integrated_static_points: u64,
+    pub integrated_dynamic_points: u64,
+    pub fixes_without_lever_arm: u64,
+    pub unusable_fixes: u64,
+    pub output_errors: u64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RoadsideSetupError {
+    #[error(transparent)]
+    Settings(#[from] SetupError),
+    #[error("roadside.{key}: {message}")]
+    Config { key: &'static str, message: String },
+    #[error("roadside.base_map.pcd: {0}")]
+    BaseMap(String),
+    #[error("roadside.output: {0}")]
+    Output(#[from] OutputError),
+}
+
+pub struct RoadsideStage {
+    s: StageSettings,
+    fixed_id: SensorId,
+    probe_id: SensorId,
+    gnss: String,
+    ahrs: String,
+    period_ns: i64,
+    fixed_pre: FixedPreprocessor,
+    mobile_grid: VoxelGrid,
+    base: BaseMapState,
+    fixed: FixedFrames,
+    pending: PendingMobile,
+    nav: NavHistory,
+    map: Map4d,
+    log: Option<GuaranteeLog>,
+    out_dir: Option<PathBuf>,
+    track: Vec<Vector3<f64>>,
+    newest_done: Option<Timestamp>,
+    pub stats: RoadsideStats,
+}
+
+impl RoadsideStage {
+    /// From a validated config: sensor ids are positions in the config's sensor list.
+    pub fn from_config(cfg: &Config) -> Result<Option<Self>, RoadsideSetupError> {
+        let Some(r) = &cfg.roadside else {
+            return Ok(None);
+        };
+        let bad = |key, message: &str| RoadsideSetupError::Config {
+            key,
+            message: message.into(),
+        };
+        let fixed_id = cfg
+            .sensor_index(&r.fixed)
+            .ok_or_else(|| bad("fixed", "no such sensor"))?;
+        let probe_id = cfg
+            .sensor_index(&r.probe)
+            .ok_or_else(|| bad("probe", "no such sensor"))?;
+        let period = |i: usize| {
+            cfg.sensors
+                .get(i)
+                .and_then(|s| s.livox.as_ref())
+                .map(|l| l.frame_period_ns())
+        };
+        let period_ns = period(fixed_id).ok_or_else(|| bad("fixed", "not a Livox sensor"))?;
+        let vehicle_t_lidar = cfg
+            .sensors
+            .get(probe_id)
+            .map(|s| s.extrinsic.vehicle_t_sensor())
+            .unwrap_or_else(Isometry3::identity);
+        let base =
+            match &r.base_map {
+                BaseMapSource::Pcd { pcd } => {
+                    let path = cfg.resolve(pcd);
+                    Some(BaseMap::load_pcd(&path).map_err(|e| {
+                        RoadsideSetupError::BaseMap(format!("{}: {e}", path.display()))
+                    })?)
+                }
+                BaseMapSource::Seconds { .. } => None,
+            };
+        let mut stage = Self::new(
+            r,
+            fixed_id as SensorId,
+            probe_id as SensorId,
+            vehicle_t_lidar,
+            period_ns,
+            base,
+        )?;
+        let dir = cfg.resolve(&r.output);
+        stage.log = Some(GuaranteeLog::create(&dir)?);
+        stage.out_dir = Some(dir);
+        Ok(Some(stage))
+    }
+
+    /// A stage writing no files (tests, benches): records only go to `poll`'s callback.
+    /// `base` is a loaded base map; `None` builds it from the first frames as configured.
+    pub fn new(
+        r: &RoadsideConfig,
+        fixed_id: SensorId,
+        probe_id: SensorId,
+        vehicle_t_lidar: Isometry3<f64>,
+        period_ns: i64,
+        base: Option<BaseMap>,
+    ) -> Result<Self, RoadsideSetupError> {
+        let s = StageSettings::new(r, vehicle_t_lidar, period_ns)?;
+        let voxel_err = || RoadsideSetupError::Config {
+            key: "voxel_m",
+            message: "must be positive".into(),
+        };
+        let fixed_pre = FixedPreprocessor::new(s.voxel_m).ok_or_else(voxel_err)?;
+        let mobile_grid = VoxelGrid::new(s.voxel_m).ok_or_else(voxel_err)?;
+        let base = match (base, &r.base_map) {
+            (Some(map), _) => BaseMapState::from_map(map, &s),
+            (None, BaseMapSource::Seconds { seconds }) => BaseMapState::Building {
+                builder: BaseMapBuilder::new(s.voxel_m).ok_or_else(voxel_err)?,
+                until: Timestamp::default(),
+                started: None,
+                seconds_ns: (seconds * 1e9) as i64,
+            },
+            (None, BaseMapSource::Pcd { .. }) => {
+                BaseMapState::Failed("base map PCD not loaded".into())
+            }
+        };
+        let map = Map4d::new(s.map).map_err(|e| RoadsideSetupError::Config {
+            key: "voxel_m",
+            message: e.to_string(),
+        })?;
+        Ok(Self {
+            fixed_id,
+            probe_id,
+            gnss: r.gnss.clone(),
+            ahrs: r.ahrs.clone(),
+            period_ns,
+            fixed_pre,
+            mobile_grid,
+            base,
+            fixed: FixedFrames::default(),
+            pending: PendingMobile::default(),
+            nav: NavHistory::default(),
+            map,
+            log: None,
+            out_dir: None,
+            track: Vec::new(),
+            newest_done: None,
+            stats: RoadsideStats::default(),
+            s,
+        })
+    }
+
+    pub fn settings(&self) -> &StageSettings {
+        &self.s
+    }
+
+    pub fn map(&self) -> &Map4d {
+        &self.map
+    }
+
+    /// True for the batches of the fixed or the probe scanner.
+    pub fn wants(&self, sensor: SensorId) -> bool {
+        sensor == self.fixed_id || sensor == self.probe_id
+    }
+
+    /// A finished Livox frame of either scanner.
+    pub fn push_batch(&mut self, b: PointBatch) {
+        if b.sensor == self.fixed_id {
+            self.push_fixed(&b);
+        } else if b.sensor == self.probe_id {
+            self.stats.mobile_frames += 1;
+            self.pending.push(b);
+        }
+    }
+
+    fn push_fixed(&mut self, b: &PointBatch) {
+        self.stats.fixed_frames += 1;
+        let frame = self
+            .fixed_pre
+            .process(b, &self.s, self.base.ready().map(|r| &r.map));
+        if matches!(self.base, BaseMapState::Building { .. }) {
+            let in_map = self.fixed_pre.last_in_map().to_vec();
+            self.base.add(b.stamp.t, &in_map, &self.s);
+        }
+        let newest = frame.stamp;
+        self.fixed.push(frame);
+        let keep = i64::from(2 * self.s.time_k + 10) * self.period_ns;
+        self.fixed.drop_before(newest.saturating_add_ns(-keep));
+    }
+
+    /// A record of the nav stream (only the configured GNSS and AHRS are kept).
+    pub fn push_nav(&mut self, r: &NavRecord) {
+        self.nav.push(r, &self.gnss, &self.ahrs);
+        self.stats.fixes_without_lever_arm = self.nav.fixes_without_lever_arm;
+        self.stats.unusable_fixes = self.nav.unusable_fixes;
+    }
+
+    /// Guarantees every waiting mobile frame whose window of fixed frames is complete, or
+    /// whose window's last frame is overdue at loop time `now`; `emit` sees each record.
+    pub fn poll(&mut self, now: Timestamp, mut emit: impl FnMut(&GuaranteeRecord)) {
+        let window_ns = i64::from(self.s.time_k) * self.period_ns;
+        while let Some(front) = self.pending.front() {
+            let end = front.stamp.t.saturating_add_ns(window_ns);
+            let complete = self.fixed.newest_stamp().is_some_and(|t| t >= end);
+            let overdue = now >= end.saturating_add_ns(3 * self.period_ns);
+            let building = matches!(self.base, BaseMapState::Building { .. });
+            if !(complete || overdue) || (building && !overdue) {
+                break;
+            }
+            let Some(b) = self.pending.pop() else { break };
+            let rec = self.guarantee(&b);
+            self.newest_done = Some(self.newest_done.map_or(b.stamp.t, |t| t.max(b.stamp.t)));
+            if let Some(log) = &mut self.log
+                && let Err(e) = log.write(&rec)
+            {
+                self.stats.output_errors += 1;
+                if self.stats.output_errors <= 5 {
+                    tracing::warn!("roadside: {e}");
+                }
+            }
+            emit(&rec);
+        }
+        if let Some(t) = self.newest_done {
+            self.map.expire(t);
+            self.nav.drop_before(t.saturating_add_ns(-2_000_000_000));
+        }
+    }
+
+    /// One mobile frame through every step.
+    fn guarantee(&mut self, b: &PointBatch) -> GuaranteeRecord {
+        let total = ThreadCpu::start();
+        let mut rec = GuaranteeRecord {
+            seq: b.seq,
+            claimed_stamp_tai_ns: b.stamp.t.ns(),
+            claimed_sigma_ns: self.s.mobile_clock_sigma_ns,
+            points: FramePoints {
+                input: b.len(),
+                ..FramePoints::default()
+            },
+            ..GuaranteeRecord::default()
+        };
+        let reason = self.steps(b, &mut rec);
+        rec.cpu.total_us = total.elapsed_ns() as f64 * 1e-3;
+        if let Err(why) = reason {
+            rec.reason = Some(why);
+        }
+        rec
+    }
+
+    fn steps(&mut self, b: &PointBatch, rec: &mut GuaranteeRecord) -> Result<(), String> {
+        let stamp = b.stamp.t;
+        let s = &self.s;
+        let origin = s.site.origin;
+        let full = |v: Vector3<f64>| -> [f64; 3] { (v + origin).into() };
+        let ready = match &self.base {
+            BaseMapState::Ready(r) => r,
+            BaseMapState::Building { .. } => {
+                self.stats.no_base_map += 1;
+                return Err("base map: still being built from the first frames".into());
+            }
+            BaseMapState::Failed(e) => {
+                self.stats.no_base_map += 1;
+                return Err(format!("base map: {e}"));
+            }
+        };
+        if b.period_ns != self.period_ns {
+            self.stats.period_mismatch += 1;
+            return Err(format!(
+                "frame period {} ns differs from the fixed scanner's {} ns",
+                b.period_ns, self.period_ns
+            ));
+        }
+        let age = s.nav_max_age_ns;
+        let (Some(att), Some(hint)) = (
+            self.nav.attitude_at(stamp, age),
+            self.nav.hint_at(stamp, age),
+        ) else {
+            self.stats.no_nav += 1;
+            return Err(format!(
+                "nav: no AHRS attitude and GNSS fix within {} ms of the stamp",
+                age / 1_000_000
+            ));
+        };
+        if let Ok(h) = s.site.local(hint.position) {
+            rec.hint_position_m = Some(full(h));
+        }
+        let mut lap = ThreadCpu::start();
+        let lev = level_mobile(b, &att, s);
+        rec.points.far = lev.far;
+        rec.points.levelled = lev.points.len();
+        rec.cpu.preprocess_mobile_us = lap.lap_ns() as f64 * 1e-3;
+        let Some(f0) = self.fixed.at(stamp) else {
+            self.stats.no_fixed_frame += 1;
+            return Err("no fixed frame stamped at the mobile stamp".into());
+        };
+        rec.cpu.preprocess_fixed_us = f0.preprocess_cpu_ns as f64 * 1e-3;
+        let dynamic0 = f0.dynamic_points();
+        lap.lap_ns();
+        let initial = identify::identify_and_align(&dynamic0, hint.position, lev.enu_yaw, s);
+        rec.cpu.identify_us = lap.lap_ns() as f64 * 1e-3;
+        let initial = initial.map_err(|e| {
+            self.stats.not_identified += 1;
+            format!("identify: {e}")
+        })?;
+        rec.identified_position_m = Some(full(initial.identified));
+        let levelled_t_vehicle =
+            Isometry3::from_parts(nalgebra::Translation3::identity(), lev.level);
+        let lidar0 = initial.map_t_levelled * levelled_t_vehicle * s.vehicle_t_lidar;
+        rec.initial_lidar_position_m = Some(full(lidar0.translation.vector));
+        // Moving objects of the fixed frames within a frame of the stamp: the clock error
+        // is up to about a frame, so any of them may be what the mobile scanner saw.
+        let mut moving: Vec<Point> = Vec::new();
+        for o in -1..=1i64 {
+            if let Some(f) = self.fixed.at(stamp.saturating_add_ns(o * self.period_ns)) {
+                moving.extend(f.dynamic_points());
+            }
+        }
+        let moving = IndexedCloud::new(moving);
+        let mut cleaned = Vec::new();
+        let cs = identify::clean(
+            &lev.points,
+            &initial.map_t_levelled,
+            &moving,
+            &ready.map,
+            s,
+            &mut cleaned,
+        );
+        rec.points.on_moving_objects = cs.on_moving_objects;
+        rec.cpu.align_clean_us = lap.lap_ns() as f64 * 1e-3;
+        let registered =
+            register::register(&cleaned, &lev.level, &initial.map_t_levelled, ready, s);
+        rec.cpu.register_us = lap.lap_ns() as f64 * 1e-3;
+        let registered = registered.map_err(|e| {
+            self.stats.position_not_guaranteed += 1;
+            format!("position: {e}")
+        })?;
+        let reg = &registered.reg;
+        let pos = registered.map_t_lidar.translation.vector;
+        rec.lidar_position_m = Some(full(pos));
+        let q = registered.map_t_lidar.rotation;
+        rec.lidar_rotation_wxyz = Some([q.w, q.i, q.j, q.k]);
+        rec.lidar_geodetic = s.site.geodetic(&pos).ok().map(GeodeticOut::from);
+        rec.position_sigma_m = registered.position_cov.map(|c| {
+            [
+                c[(0, 0)].max(0.0).sqrt(),
+                c[(1, 1)].max(0.0).sqrt(),
+                c[(2, 2)].max(0.0).sqrt(),
+            ]
+        });
+        rec.inlier_ratio = Some(reg.inlier_ratio);
+        rec.gicp_iterations = Some(reg.iterations);
+        rec.position_reason = reasons::position(&reg.verdict);
+        rec.position_guaranteed = reg.verdict == PositionVerdict::Guaranteed;
+        if !rec.position_guaranteed {
+            self.stats.position_not_guaranteed += 1;
+            return Err(format!(
+                "position: {}",
+                rec.position_reason.clone().unwrap_or_default()
+            ));
+        }
+        self.stats.position_guaranteed += 1;
+        let mut in_map = Vec::new();
+        buffers::transform_into(&registered.map_t_levelled, &lev.points, &mut in_map);
+        let mut mobile_ds = Vec::new();
+        self.mobile_grid.downsample(&in_map, &mut mobile_ds);
+        let near = timeguard::near_moving(
+            &mobile_ds,
+            stamp,
+            self.period_ns,
+            s.time_k,
+            &self.fixed,
+            s.time.max_distance,
+        );
+        rec.points.time_points = near.len();
+        let time = timeguard::guarantee_time(
+            &near,
+            stamp,
+            self.period_ns,
+            s.time_k,
+            &self.fixed,
+            &s.time,
+            s.time_sigma_floor_ns,
+        );
+        rec.cpu.time_us = lap.lap_ns() as f64 * 1e-3;
+        let g = &time.guarantee;
+        rec.time_offset_ns = Some(time.offset_ns);
+        rec.time_sigma_ns = (time.sigma_ns < i64::MAX).then_some(time.sigma_ns);
+        rec.time_ratio = Some(g.ratio);
+        rec.time_isotropy = Some(g.isotropy);
+        rec.time_rmse_m = g.candidates.iter().map(|c| (c.offset, c.rmse)).collect();
+        rec.time_reason = reasons::time(&g.verdict);
+        rec.time_guaranteed = g.verdict == TimeVerdict::Guaranteed;
+        if !rec.time_guaranteed {
+            self.stats.time_not_guaranteed += 1;
+            return Err(format!(
+                "time: {}",
+                rec.time_reason.clone().unwrap_or_default()
+            ));
+        }
+        self.stats.time_guaranteed += 1;
+        let t = stamp.saturating_add_ns(time.offset_ns);
+        rec.guaranteed_stamp_tai_ns = Some(t.ns());
+        let done = integrate::integrate(
+            &mut self.map,
+            &ready.map,
+            &mobile_ds,
+            &origin,
+            s.dynamic_radius_m,
+            t,
+        );
+        rec.cpu.integrate_us = lap.lap_ns() as f64 * 1e-3;
+        rec.points.integrated_static = done.static_points;
+        rec.points.integrated_dynamic = done.dynamic_points;
+        self.stats.integrated_static_points += done.static_points as u64;
+        self.stats.integrated_dynamic_points += done.dynamic_points as u64;
+        self.stats.guaranteed += 1;
+        rec.guaranteed = true;
+        self.track.push(pos + origin);
+        Ok(())
+    }
+
+    /// End of the run: every waiting frame is guaranteed with what is there, then the map
+    /// is written (when the stage has an output directory).
+    pub fn finish(&mut self, mut emit: impl FnMut(&GuaranteeRecord)) -> Result<(), OutputError> {
+        self.poll(Timestamp::from_ns(i64::MAX), &mut emit);
+        let Some(dir) = self.out_dir.clone() else {
+            return Ok(());
+        };
+        self.write_map(&dir)
+    }
+
+    /// Writes map.pcd, map.png and map.json into `dir`.
+    pub fn write_map(&self, dir: &Path) -> Result<(), OutputError> {
+        std::fs::create_dir_all(dir).map_err(|e| OutputError::new(dir, e))?;
+        let all = self.map.query(
+            &Region::everywhere(),
+            Timestamp::from_ns(i64::MIN)..=Timestamp::from_ns(i64::MAX),
+        );
+        let pcd = dir.join(MAP_PCD_FILE);
+        std::fs::write(&pcd, crate::map4d::encode_pcd(&all))
+            .map_err(|e| OutputError::new(&pcd, e))?;
+        topview::write_top_view(&dir.join(MAP_PNG_FILE), &all, &self.track)?;
+        let mut info = MapInfo::new(
+            &self.s.site.frame,
+            self.s.site.origin.into(),
+            self.s.map.voxel_m,
+            self.period_ns,
+        );
+        info.static_voxels = self.map.static_voxels();
+        info.dynamic_voxels = self.map.dynamic_voxels();
+        let path = dir.join(MAP_INFO_FILE);
+        let json = serde_json::json!({ "map": info, "stats": self.stats });
+        let text = serde_json::to_string_pretty(&json)
+            .map_err(|e| OutputError::new(&path, std::io::Error::other(e)))?;
+        std::fs::write(&path, text + "\n").map_err(|e| OutputError::new(&path, e))
+    }
+
+    /// The probe LiDAR positions of the guaranteed frames (map frame).
+    pub fn track(&self) -> &[Vector3<f64>] {
+        &self.track
+    }
+}

@@ -1,0 +1,195 @@
+//! Preprocessing of both scanners: the fixed frame georeferenced by its surveyed pose into
+//! the (site-local) map frame and voxel-downsampled, the base map built from the first
+//! frames or loaded; the mobile frame cropped to its range and levelled with AHRS roll/pitch.
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use twinfuse_spatial::{BaseMap, BaseMapBuilder, GicpCloud, IndexedCloud, Point, VoxelGrid};
+
+use crate::batch::PointBatch;
+use crate::time::Timestamp;
+
+use super::buffers::{FixedFrame, batch_points, transform_into};
+use super::cpu::ThreadCpu;
+use super::settings::StageSettings;
+
+/// Reused buffers of the fixed scanner's preprocessing.
+pub struct FixedPreprocessor {
+    grid: VoxelGrid,
+    raw: Vec<Point>,
+    in_map: Vec<Point>,
+}
+
+impl FixedPreprocessor {
+    pub fn new(voxel_m: f32) -> Option<Self> {
+        Some(Self {
+            grid: VoxelGrid::new(voxel_m)?,
+            raw: Vec::new(),
+            in_map: Vec::new(),
+        })
+    }
+
+    /// Georeferences and downsamples `b`; with a base map its dynamic points are found.
+    pub fn process(
+        &mut self,
+        b: &PointBatch,
+        s: &StageSettings,
+        base: Option<&BaseMap>,
+    ) -> FixedFrame {
+        let cpu = ThreadCpu::start();
+        batch_points(b, &mut self.raw);
+        transform_into(&s.map_t_fixed, &self.raw, &mut self.in_map);
+        let mut ds = Vec::new();
+        self.grid.downsample(&self.in_map, &mut ds);
+        let cloud = IndexedCloud::new(ds);
+        let mut dynamic = Vec::new();
+        if let Some(map) = base {
+            s.detector.detect(map, cloud.points(), &mut dynamic);
+            dynamic = clustered(&dynamic, cloud.points(), s);
+        }
+        FixedFrame {
+            seq: b.seq,
+            stamp: b.stamp.t,
+            cloud,
+            dynamic,
+            preprocess_cpu_ns: cpu.elapsed_ns(),
+        }
+    }
+
+    /// The georeferenced (not downsampled) points of the last frame, for the base map.
+    pub fn last_in_map(&self) -> &[Point] {
+        &self.in_map
+    }
+}
+
+/// The dynamic points that belong to a cluster of at least the configured size. Why: a few
+/// static points fall in sampling gaps of the base map and look dynamic; scattered over the
+/// scene they would mark everything as "near a moving object" for cleaning and the time
+/// guarantee, while a moving object is always a connected cluster.
+fn clustered(dynamic: &[u32], points: &[Point], s: &StageSettings) -> Vec<u32> {
+    let pts: Vec<Point> = dynamic
+        .iter()
+        .filter_map(|&i| points.get(i as usize).copied())
+        .collect();
+    let (clusters, _) = s.clustering.cluster(&pts);
+    let mut kept: Vec<u32> = clusters
+        .iter()
+        .flat_map(|c| c.indices.iter())
+        .filter_map(|&j| dynamic.get(j as usize).copied())
+        .collect();
+    kept.sort_unstable();
+    kept
+}
+
+/// The base map and the G-ICP target made from it once.
+pub struct ReadyMap {
+    pub map: BaseMap,
+    /// Why the base map alone is the target: a fixed point is static exactly when a base-map
+    /// point lies within the dynamic radius, so the fixed frame's static points add nothing
+    /// the map lacks, and the map (N seconds of a non-repetitive scan) is the denser of the
+    /// two. Building it once saves the per-frame covariance estimation of the target.
+    pub target: GicpCloud,
+}
+
+pub enum BaseMapState {
+    Building {
+        builder: BaseMapBuilder,
+        until: Timestamp,
+        started: Option<Timestamp>,
+        seconds_ns: i64,
+    },
+    Ready(Box<ReadyMap>),
+    /// Could not be made (too few points for G-ICP); nothing can be guaranteed.
+    Failed(String),
+}
+
+impl BaseMapState {
+    pub fn ready(&self) -> Option<&ReadyMap> {
+        match self {
+            Self::Ready(r) => Some(r),
+            _ => None,
+        }
+    }
+
+    pub fn from_map(map: BaseMap, s: &StageSettings) -> Self {
+        match GicpCloud::new(map.cloud().points(), &s.target_prep) {
+            Ok(target) => Self::Ready(Box::new(ReadyMap { map, target })),
+            Err(e) => Self::Failed(format!("base map unusable as G-ICP target: {e}")),
+        }
+    }
+
+    /// Feeds a fixed frame stamped `t` while building; returns true when the map was made.
+    pub fn add(&mut self, t: Timestamp, in_map: &[Point], s: &StageSettings) -> bool {
+        let Self::Building {
+            builder,
+            until,
+            started,
+            seconds_ns,
+        } = self
+        else {
+            return false;
+        };
+        let start = *started.get_or_insert(t);
+        *until = start.saturating_add_ns(*seconds_ns);
+        if t < *until {
+            builder.add_frame(in_map);
+            return false;
+        }
+        let map = builder.build(s.base_map_min_fraction);
+        *self = Self::from_map(map, s);
+        true
+    }
+}
+
+/// The mobile cloud after preprocessing, in the levelled vehicle frame (origin at the
+/// vehicle reference, z up, x along the heading's horizontal projection).
+pub struct LevelledMobile {
+    pub points: Vec<Point>,
+    /// Vehicle -> ENU attitude split as yaw (ENU, rad) and the levelling rotation.
+    pub enu_yaw: f64,
+    pub level: UnitQuaternion<f64>,
+    pub input: usize,
+    pub far: usize,
+}
+
+/// Crops `b` (vehicle frame) to `max_range_m` around the LiDAR and levels it with the roll
+/// and pitch of `q_enu_vehicle`.
+pub fn level_mobile(
+    b: &PointBatch,
+    q_enu_vehicle: &UnitQuaternion<f64>,
+    s: &StageSettings,
+) -> LevelledMobile {
+    let (roll, pitch, yaw) = q_enu_vehicle.euler_angles();
+    let level = UnitQuaternion::from_euler_angles(roll, pitch, 0.0);
+    let lidar = s.vehicle_t_lidar.translation.vector;
+    let max2 = f64::from(s.max_range_m).powi(2);
+    let r = level.to_rotation_matrix().into_inner();
+    let mut points = Vec::with_capacity(b.len());
+    let mut far = 0;
+    for ((&x, &y), &z) in b.x.iter().zip(&b.y).zip(&b.z) {
+        let p = Vector3::new(f64::from(x), f64::from(y), f64::from(z));
+        if !p.iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        if (p - lidar).norm_squared() > max2 {
+            far += 1;
+            continue;
+        }
+        let q = r * p;
+        points.push([q.x as f32, q.y as f32, q.z as f32]);
+    }
+    LevelledMobile {
+        points,
+        enu_yaw: yaw,
+        level,
+        input: b.len(),
+        far,
+    }
+}
+
+/// map <- levelled vehicle for a vehicle at `position` heading `map_yaw`.
+pub fn map_t_levelled(position: Vector3<f64>, map_yaw: f64) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        position.into(),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, map_yaw),
+    )
+}

@@ -1,0 +1,216 @@
+//! The stage's settings resolved from `[roadside]`: the map frame and site origin, the fixed
+//! scanner's georeference, and the spatial crate's parameter structs, checked once at start
+//! so a tick never meets a bad value.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use twinfuse_geo::{GeoError, Geodetic, JprcsZone, LocalEnu, MapFrame};
+use twinfuse_spatial::{
+    DifferenceDetector, EuclideanClustering, ExpectedSize, Gicp, GicpPrep, ProbeIdentifier, Span,
+    TimeSettings,
+};
+
+use crate::config::{MapFrameConfig, RoadsideConfig};
+use crate::map4d::MapConfig;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    #[error("roadside.{key}: {source}")]
+    Geo {
+        key: &'static str,
+        #[source]
+        source: GeoError,
+    },
+    #[error("roadside.{key}: {message}")]
+    Invalid { key: &'static str, message: String },
+}
+
+/// Where map coordinates are and how the stage's f32 clouds relate to them.
+#[derive(Clone, Debug)]
+pub struct Site {
+    pub frame: MapFrame,
+    /// Map-frame coordinates (east, north, up) of the site origin; clouds hold map - origin.
+    pub origin: Vector3<f64>,
+}
+
+impl Site {
+    pub fn new(cfg: &RoadsideConfig) -> Result<Self, SetupError> {
+        let frame = match cfg.map_frame {
+            MapFrameConfig::Jprcs { jprcs_zone } => MapFrame::Jprcs(
+                JprcsZone::new(jprcs_zone).map_err(|source| SetupError::Geo {
+                    key: "map_frame.jprcs_zone",
+                    source,
+                })?,
+            ),
+            MapFrameConfig::Enu {
+                enu_origin: [la, lo, h],
+            } => MapFrame::Enu(LocalEnu::new(Geodetic::new(la, lo, h)).map_err(|source| {
+                SetupError::Geo {
+                    key: "map_frame.enu_origin",
+                    source,
+                }
+            })?),
+        };
+        let p = &cfg.fixed_pose;
+        let (g, key) = match cfg.site_origin {
+            Some([la, lo, h]) => (Geodetic::new(la, lo, h), "site_origin"),
+            None => (Geodetic::new(p.lat_deg, p.lon_deg, p.h_m), "fixed_pose"),
+        };
+        let origin = frame
+            .to_map(g)
+            .map_err(|source| SetupError::Geo { key, source })?;
+        Ok(Self { frame, origin })
+    }
+
+    /// A geodetic position in site-local map coordinates.
+    pub fn local(&self, g: Geodetic) -> Result<Vector3<f64>, GeoError> {
+        Ok(self.frame.to_map(g)? - self.origin)
+    }
+
+    /// Site-local coordinates back to geodetic.
+    pub fn geodetic(&self, local: &Vector3<f64>) -> Result<Geodetic, GeoError> {
+        self.frame.from_map(local + self.origin)
+    }
+
+    /// The map-frame yaw (rad, counter-clockwise from map east) of a local-ENU yaw at `g`:
+    /// through the heading, so the JPRCS meridian convergence is accounted for.
+    pub fn map_yaw_from_enu_yaw(&self, g: Geodetic, enu_yaw_rad: f64) -> Result<f64, GeoError> {
+        self.frame
+            .yaw_from_heading(g, 90.0 - enu_yaw_rad.to_degrees())
+    }
+}
+
+/// Everything the stage's steps need, resolved.
+#[derive(Clone, Debug)]
+pub struct StageSettings {
+    pub site: Site,
+    /// Site-local map <- fixed scanner (its batches are in its own frame, extrinsic applied).
+    pub map_t_fixed: Isometry3<f64>,
+    /// Vehicle <- probe LiDAR (the probe sensor's extrinsic).
+    pub vehicle_t_lidar: Isometry3<f64>,
+    pub voxel_m: f32,
+    pub base_map_min_fraction: f32,
+    pub detector: DifferenceDetector,
+    pub clustering: EuclideanClustering,
+    pub identifier: ProbeIdentifier,
+    pub body_centre: Vector3<f64>,
+    pub max_range_m: f32,
+    /// A mobile point within this of a dynamic fixed point, and not within
+    /// `dynamic_radius_m` of the base map, is on another moving object.
+    pub clean_radius_m: f32,
+    pub dynamic_radius_m: f32,
+    pub gicp: Gicp,
+    pub source_prep: GicpPrep,
+    pub target_prep: GicpPrep,
+    pub time: TimeSettings,
+    pub time_k: u32,
+    pub time_sigma_floor_ns: f64,
+    pub mobile_clock_sigma_ns: i64,
+    pub map: MapConfig,
+    /// Largest |nav time - mobile stamp| for a fix or attitude to be used.
+    pub nav_max_age_ns: i64,
+}
+
+fn span(size: f32, min_fraction: f32, margin: f32) -> Span {
+    Span {
+        min: size * min_fraction,
+        max: size + margin,
+    }
+}
+
+impl StageSettings {
+    pub fn new(
+        cfg: &RoadsideConfig,
+        vehicle_t_lidar: Isometry3<f64>,
+        period_ns: i64,
+    ) -> Result<Self, SetupError> {
+        let site = Site::new(cfg)?;
+        let p = &cfg.fixed_pose;
+        let g = Geodetic::new(p.lat_deg, p.lon_deg, p.h_m);
+        let geo = |source| SetupError::Geo {
+            key: "fixed_pose",
+            source,
+        };
+        let position = site.local(g).map_err(geo)?;
+        let yaw = site.frame.yaw_from_heading(g, p.heading_deg).map_err(geo)?;
+        let map_t_fixed = Isometry3::from_parts(
+            Translation3::from(position),
+            UnitQuaternion::from_euler_angles(
+                p.roll_deg.to_radians(),
+                p.pitch_deg.to_radians(),
+                yaw,
+            ),
+        );
+        let invalid = |key, message: &str| SetupError::Invalid {
+            key,
+            message: message.into(),
+        };
+        let detector = DifferenceDetector::new(cfg.dynamic_radius_m)
+            .ok_or_else(|| invalid("dynamic_radius_m", "must be positive"))?;
+        let [l, w, h] = cfg.vehicle_size_m;
+        let (f, m) = (cfg.vehicle_size_min_fraction, cfg.vehicle_size_margin_m);
+        let identifier = ProbeIdentifier {
+            gate: cfg.identify_gate_m,
+            size: ExpectedSize {
+                length: span(l, f, m),
+                width: span(w, f, m),
+                height: span(h, f, m),
+            },
+        };
+        let g = &cfg.gicp;
+        let gicp = Gicp {
+            max_correspondence: g.max_correspondence_m,
+            max_iterations: g.max_iterations,
+            min_inlier_ratio: g.min_inlier_ratio,
+            min_relative_eigenvalue: g.min_relative_eigenvalue,
+            ..Gicp::default()
+        };
+        let time = TimeSettings {
+            max_distance: cfg.time_max_distance_m,
+            max_ratio: cfg.time_max_ratio,
+            min_isotropy: cfg.time_min_isotropy,
+            ..TimeSettings::default()
+        };
+        let map = MapConfig {
+            voxel_m: cfg.voxel_m,
+            dynamic_bin_ns: period_ns,
+            dynamic_ttl_ns: (cfg.dynamic_ttl_s * 1e9) as i64,
+        };
+        map.validate().map_err(|e| SetupError::Invalid {
+            key: "voxel_m",
+            message: e.to_string(),
+        })?;
+        Ok(Self {
+            site,
+            map_t_fixed,
+            vehicle_t_lidar,
+            voxel_m: cfg.voxel_m as f32,
+            base_map_min_fraction: cfg.base_map_min_fraction,
+            detector,
+            clustering: EuclideanClustering {
+                tolerance: cfg.cluster_tolerance_m,
+                min_size: cfg.cluster_min_points,
+                max_size: usize::MAX,
+            },
+            identifier,
+            body_centre: Vector3::from(cfg.body_centre_in_vehicle_m),
+            max_range_m: cfg.max_range_m,
+            // The initial alignment is off by up to a metre (the fixed scanner sees one side
+            // of the vehicle), so "near a moving object" needs that much slack.
+            clean_radius_m: cfg.identify_gate_m.min(1.0),
+            dynamic_radius_m: cfg.dynamic_radius_m,
+            gicp,
+            source_prep: GicpPrep {
+                voxel: g.voxel_m,
+                k: g.k,
+            },
+            // The base map is voxelised already.
+            target_prep: GicpPrep { voxel: 0.0, k: g.k },
+            time,
+            time_k: cfg.time_k_for(period_ns),
+            time_sigma_floor_ns: cfg.time_sigma_floor_ms * 1e6,
+            mobile_clock_sigma_ns: (cfg.mobile_clock_sigma_ms * 1e6) as i64,
+            map,
+            nav_max_age_ns: 500_000_000,
+        })
+    }
+}

@@ -1,0 +1,325 @@
+//! The roadside guarantee stage on synthetic scenes with known answers: the probe LiDAR's
+//! pose and the mobile clock's offset are recovered and guaranteed on a street; a plane and a
+//! corridor are not guaranteed and integrate nothing; the map is deterministic; the config
+//! section's errors name their key.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use twinfuse::config::{Config, ConfigError, RoadsideConfig};
+use twinfuse::roadside::RoadsideStage;
+use twinfuse::roadside::record::GuaranteeRecord;
+use twinfuse::roadside::synthetic::RoadsideScene;
+use twinfuse::time::Timestamp;
+use twinfuse_spatial::synthetic;
+use twinfuse_spatial::{BaseMap, VoxelGrid};
+
+const CONFIG: &str = r#"
+[[sensor]]
+name = "avia"
+kind = "livox"
+livox = { model = "avia" }
+
+[[sensor]]
+name = "horizon"
+kind = "livox"
+livox = { model = "horizon" }
+
+[[serial]]
+name = "gnss"
+kind = "ublox"
+path = "/dev/null"
+baud = 115200
+
+[[serial]]
+name = "ahrs"
+kind = "xsens"
+path = "/dev/null"
+baud = 115200
+
+[roadside]
+fixed = "avia"
+probe = "horizon"
+gnss = "gnss"
+ahrs = "ahrs"
+fixed_pose = { lat_deg = 35.68, lon_deg = 139.76, h_m = 43.0, heading_deg = 80.0, pitch_deg = 2.0, roll_deg = -1.0 }
+map_frame = { jprcs_zone = 9 }
+voxel_m = 0.05
+base_map = { pcd = "unused.pcd" }
+vehicle_size_m = [4.4, 1.8, 1.5]
+body_centre_in_vehicle_m = [0.0, 0.0, 0.75]
+time_k = 3
+output = "out"
+"#;
+
+fn parse(text: &str) -> Result<Config, ConfigError> {
+    Config::parse(text, Path::new("test.toml"), Path::new("/cfg"))
+}
+
+fn roadside() -> RoadsideConfig {
+    parse(CONFIG).unwrap().roadside.unwrap()
+}
+
+struct Run {
+    records: Vec<GuaranteeRecord>,
+    stage: RoadsideStage,
+    scene: RoadsideScene,
+}
+
+/// Runs `frames` mobile frames (from frame 10 on) of `scene` through a stage with the scene's
+/// static part as its base map, the GNSS hint 0.6 m off.
+fn run(r: &RoadsideConfig, make: impl Fn(Isometry3<f64>) -> RoadsideScene, frames: u64) -> Run {
+    // The stage's own georeference of the fixed scanner, so the synthetic fixed frames are
+    // in the scanner's frame as the stage expects them.
+    let vehicle_t_lidar =
+        Isometry3::from_parts(Translation3::new(0.8, 0.0, 1.9), UnitQuaternion::identity());
+    let probe = RoadsideStage::new(r, 0, 1, vehicle_t_lidar, 100_000_000, None).unwrap();
+    let scene = make(probe.settings().map_t_fixed);
+    let mut grid = VoxelGrid::new(r.voxel_m as f32).unwrap();
+    let mut base = Vec::new();
+    grid.downsample(&scene.base_map_points(1), &mut base);
+    let mut stage = RoadsideStage::new(
+        r,
+        0,
+        1,
+        vehicle_t_lidar,
+        scene.period_ns,
+        Some(BaseMap::from_points(base)),
+    )
+    .unwrap();
+    let first = 10;
+    let site = stage.settings().site.clone();
+    for rec in scene.nav_records(
+        &site,
+        scene.stamp(first - 5),
+        scene.stamp(first + frames + 5),
+        0.6,
+    ) {
+        stage.push_nav(&rec);
+    }
+    let mut records = Vec::new();
+    let k = u64::from(stage.settings().time_k);
+    for i in first - k - 1..first + frames + k + 1 {
+        stage.push_batch(scene.fixed_batch(i));
+        if (first..first + frames).contains(&i) {
+            stage.push_batch(scene.mobile_batch(i));
+        }
+        stage.poll(Timestamp::from_ns(scene.stamp(i)), |r| {
+            records.push(r.clone())
+        });
+    }
+    stage.finish(|r| records.push(r.clone())).unwrap();
+    Run {
+        records,
+        stage,
+        scene,
+    }
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+#[test]
+fn street_pose_and_clock_offset_are_recovered_and_guaranteed() {
+    let r = roadside();
+    let Run {
+        records,
+        stage,
+        scene,
+    } = run(&r, RoadsideScene::street, 3);
+    assert_eq!(records.len(), 3);
+    let origin = stage.settings().site.origin;
+    for rec in &records {
+        assert!(rec.guaranteed, "{rec:#?}");
+        let truth = scene.lidar_pose(rec.seq).translation.vector + origin;
+        let after = distance(rec.lidar_position_m.unwrap(), truth.into());
+        let before = distance(rec.initial_lidar_position_m.unwrap(), truth.into());
+        assert!(after < 0.03, "frame {}: {after} m after G-ICP", rec.seq);
+        assert!(after < before, "registration improves on identification");
+        // The GNSS hint was 0.6 m off; the identification is the cluster, not the hint.
+        let hint = rec.hint_position_m.unwrap();
+        let id = rec.identified_position_m.unwrap();
+        assert!(distance(hint, id) > 0.3, "{hint:?} {id:?}");
+        let true_offset = -scene.clock_offset_ns;
+        let err = (rec.time_offset_ns.unwrap() - true_offset).abs();
+        let sigma = rec.time_sigma_ns.unwrap();
+        assert!(err < 20_000_000, "frame {}: time error {err} ns", rec.seq);
+        assert!(err <= 3 * sigma, "error {err} ns beyond 3 sigma {sigma} ns");
+        assert!(rec.points.integrated_static > 0);
+        let g = rec.lidar_geodetic.unwrap();
+        assert!((g.lat_deg - 35.68).abs() < 0.001 && (g.lon_deg - 139.76).abs() < 0.001);
+    }
+    assert_eq!(stage.stats.guaranteed, 3);
+    assert!(stage.map().static_voxels() > 1000);
+    assert_eq!(stage.track().len(), 3);
+}
+
+#[test]
+fn the_map_is_deterministic() {
+    let r = roadside();
+    let a = run(&r, RoadsideScene::street, 2);
+    let b = run(&r, RoadsideScene::street, 2);
+    let all = |s: &RoadsideStage| {
+        s.map().query(
+            &twinfuse::map4d::Region::everywhere(),
+            Timestamp::from_ns(i64::MIN)..=Timestamp::from_ns(i64::MAX),
+        )
+    };
+    let (ma, mb) = (all(&a.stage), all(&b.stage));
+    assert!(!ma.is_empty());
+    assert_eq!(ma, mb);
+    let strip = |v: &[GuaranteeRecord]| {
+        v.iter()
+            .map(|r| GuaranteeRecord {
+                cpu: Default::default(),
+                ..r.clone()
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(strip(&a.records), strip(&b.records));
+}
+
+fn degenerate(patches: Vec<synthetic::Patch>) -> impl Fn(Isometry3<f64>) -> RoadsideScene {
+    move |t| {
+        let mut s = RoadsideScene::street(t);
+        s.static_scene = patches.clone();
+        s.probe.start = [-8.0, 0.0];
+        s.movers.clear();
+        s
+    }
+}
+
+#[test]
+fn plane_and_corridor_are_not_guaranteed_and_integrate_nothing() {
+    let r = roadside();
+    for (name, patches) in [
+        ("plane", synthetic::plane()),
+        ("corridor", synthetic::corridor()),
+    ] {
+        let Run { records, stage, .. } = run(&r, degenerate(patches), 2);
+        assert_eq!(records.len(), 2, "{name}");
+        for rec in &records {
+            assert!(!rec.guaranteed, "{name}: {rec:#?}");
+            assert!(!rec.position_guaranteed, "{name}: {rec:#?}");
+            let why = rec.reason.as_deref().unwrap_or("");
+            assert!(why.starts_with("position: "), "{name}: {why}");
+            assert_eq!(
+                rec.points.integrated_static + rec.points.integrated_dynamic,
+                0
+            );
+        }
+        assert_eq!(stage.stats.guaranteed, 0, "{name}");
+        assert_eq!(
+            stage.map().static_voxels() + stage.map().dynamic_voxels(),
+            0
+        );
+    }
+}
+
+#[test]
+fn a_wrong_hint_is_not_identified_and_integrates_nothing() {
+    let mut r = roadside();
+    r.identify_gate_m = 1.0;
+    let vehicle_t_lidar = Isometry3::identity();
+    let mut stage = RoadsideStage::new(&r, 0, 1, vehicle_t_lidar, 100_000_000, None).unwrap();
+    let scene = RoadsideScene::street(stage.settings().map_t_fixed);
+    let mut grid = VoxelGrid::new(0.05).unwrap();
+    let mut base = Vec::new();
+    grid.downsample(&scene.base_map_points(1), &mut base);
+    stage = RoadsideStage::new(
+        &r,
+        0,
+        1,
+        vehicle_t_lidar,
+        100_000_000,
+        Some(BaseMap::from_points(base)),
+    )
+    .unwrap();
+    let site = stage.settings().site.clone();
+    // 5 m off: no cluster of the probe's size within the gate.
+    for rec in scene.nav_records(&site, scene.stamp(5), scene.stamp(15), 5.0) {
+        stage.push_nav(&rec);
+    }
+    let mut records = Vec::new();
+    for i in 5..15 {
+        stage.push_batch(scene.fixed_batch(i));
+    }
+    stage.push_batch(scene.mobile_batch(10));
+    stage.finish(|r| records.push(r.clone())).unwrap();
+    assert_eq!(records.len(), 1);
+    let why = records[0].reason.as_deref().unwrap();
+    assert!(why.starts_with("identify: "), "{why}");
+    assert_eq!(stage.stats.not_identified, 1);
+    assert_eq!(stage.map().static_voxels(), 0);
+}
+
+#[test]
+fn without_a_base_map_yet_frames_are_not_guaranteed() {
+    let mut r = roadside();
+    r.base_map = twinfuse::config::BaseMapSource::Seconds { seconds: 100.0 };
+    let mut stage = RoadsideStage::new(&r, 0, 1, Isometry3::identity(), 100_000_000, None).unwrap();
+    let scene = RoadsideScene::street(stage.settings().map_t_fixed);
+    for i in 0..3 {
+        stage.push_batch(scene.fixed_batch(i));
+    }
+    stage.push_batch(scene.mobile_batch(1));
+    let mut records = Vec::new();
+    stage.finish(|r| records.push(r.clone())).unwrap();
+    assert_eq!(records.len(), 1);
+    assert!(
+        records[0]
+            .reason
+            .as_deref()
+            .unwrap()
+            .starts_with("base map: ")
+    );
+    assert_eq!(stage.stats.no_base_map, 1);
+}
+
+fn invalid_key(text: &str) -> String {
+    match parse(text) {
+        Err(ConfigError::Invalid { key, .. }) => key,
+        other => panic!("expected an invalid-key error, got {other:?}"),
+    }
+}
+
+#[test]
+fn roadside_config_errors_name_the_key() {
+    let r = roadside();
+    assert_eq!(r.time_k_for(100_000_000), 3);
+    assert_eq!(r.mobile_clock_sigma_ms, 100.0);
+    let mut no_k = r.clone();
+    no_k.time_k = None;
+    // 100 ms window / 100 ms frames + 1.
+    assert_eq!(no_k.time_k_for(100_000_000), 2);
+    for (from, to, key) in [
+        ("probe = \"horizon\"", "probe = \"nope\"", "roadside.probe"),
+        ("gnss = \"gnss\"", "gnss = \"x\"", "roadside.gnss"),
+        ("voxel_m = 0.05", "voxel_m = 0.0", "roadside.voxel_m"),
+        (
+            "jprcs_zone = 9",
+            "jprcs_zone = 20",
+            "roadside.map_frame.jprcs_zone",
+        ),
+        ("time_k = 3", "time_k = 0", "roadside.time_k"),
+        (
+            "lat_deg = 35.68",
+            "lat_deg = 95.0",
+            "roadside.fixed_pose.lat_deg",
+        ),
+        (
+            "output = \"out\"",
+            "output = \"out\"\ndynamic_radius_m = -1.0",
+            "roadside.dynamic_radius_m",
+        ),
+    ] {
+        assert_eq!(invalid_key(&CONFIG.replace(from, to)), key, "{to}");
+    }
+    let enu = CONFIG.replace(
+        "map_frame = { jprcs_zone = 9 }",
+        "map_frame = { enu_origin = [35.68, 139.76, 40.0] }",
+    );
+    assert!(parse(&enu).is_ok());
+    assert!(parse(&CONFIG.replace("output = \"out\"", "output = \"out\"\nbogus = 1")).is_err());
+}
