@@ -144,6 +144,15 @@ fn street_pose_and_clock_offset_are_recovered_and_guaranteed() {
         let true_offset = -scene.clock_offset_ns;
         let err = (rec.time_offset_ns.unwrap() - true_offset).abs();
         let sigma = rec.time_sigma_ns.unwrap();
+        eprintln!(
+            "frame {}: {:.1} cm before, {:.2} cm after G-ICP; time error {:.2} ms, sigma {:.2} ms; cpu {:?}",
+            rec.seq,
+            before * 100.0,
+            after * 100.0,
+            err as f64 * 1e-6,
+            sigma as f64 * 1e-6,
+            rec.cpu
+        );
         assert!(err < 20_000_000, "frame {}: time error {err} ns", rec.seq);
         assert!(err <= 3 * sigma, "error {err} ns beyond 3 sigma {sigma} ns");
         assert!(rec.points.integrated_static > 0);

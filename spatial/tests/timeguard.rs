@@ -77,6 +77,14 @@ fn a_moving_car_in_a_street_gives_the_sub_frame_offset_and_a_guarantee() {
             g.offset_frames
         );
         assert_eq!(g.candidates.len(), 7);
+        // The stated sigma is finite, below half a frame, and not so small that the error
+        // lies far outside it (the parabola's model error is the callers' floor).
+        assert!(
+            g.offset_sigma_frames.is_finite() && g.offset_sigma_frames < 0.5,
+            "sigma {}",
+            g.offset_sigma_frames
+        );
+        eprintln!("  sigma {:.4} frames", g.offset_sigma_frames);
     }
 }
 

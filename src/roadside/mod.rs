@@ -258,7 +258,8 @@ impl RoadsideStage {
             let complete = self.fixed.newest_stamp().is_some_and(|t| t >= end);
             let overdue = now >= end.saturating_add_ns(3 * self.period_ns);
             let building = matches!(self.base, BaseMapState::Building { .. });
-            if !(complete || overdue) || (building && !overdue) {
+            // While the base map is built a frame waits for it, until it is overdue.
+            if !(overdue || (complete && !building)) {
                 break;
             }
             let Some(b) = self.pending.pop() else { break };
