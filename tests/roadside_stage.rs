@@ -162,6 +162,23 @@ fn street_pose_and_clock_offset_are_recovered_and_guaranteed() {
     assert_eq!(stage.stats.guaranteed, 3);
     assert!(stage.map().static_voxels() > 1000);
     assert_eq!(stage.track().len(), 3);
+
+    // The end-of-run files: the PCD holds every voxel, map.json names the frame.
+    let dir = tempfile::tempdir().unwrap();
+    stage.write_map(dir.path()).unwrap();
+    let pcd = std::fs::read(dir.path().join("map.pcd")).unwrap();
+    let voxels = stage.map().static_voxels() + stage.map().dynamic_voxels();
+    let header = String::from_utf8_lossy(&pcd[..400.min(pcd.len())]).to_string();
+    assert!(header.contains(&format!("POINTS {voxels}\n")), "{header}");
+    let png = std::fs::read(dir.path().join("map.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("map.json")).unwrap()).unwrap();
+    let info: twinfuse::roadside::record::MapInfo =
+        serde_json::from_value(json["map"].clone()).unwrap();
+    assert_eq!((info.frame.as_str(), info.jprcs_zone, info.epsg), ("jprcs", Some(9), Some(6677)));
+    assert!(info.map_frame().is_ok());
+    assert_eq!(json["stats"]["guaranteed"], 3);
 }
 
 #[test]
@@ -312,6 +329,11 @@ fn roadside_config_errors_name_the_key() {
             "roadside.map_frame.jprcs_zone",
         ),
         ("time_k = 3", "time_k = 0", "roadside.time_k"),
+        (
+            "model = \"horizon\" }",
+            "model = \"horizon\", frame_period_ms = 50.0 }",
+            "roadside.probe",
+        ),
         (
             "lat_deg = 35.68",
             "lat_deg = 95.0",

@@ -252,6 +252,21 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
             Some(_) => {}
         }
     }
+    let period = |name: &str| {
+        cfg.sensors
+            .iter()
+            .find(|s| s.name == name)
+            .and_then(|s| s.livox.as_ref())
+            .map(|l| l.frame_period_ns())
+    };
+    if period(&r.fixed) != period(&r.probe) {
+        return Err((
+            key("probe"),
+            "its livox.frame_period_ms must equal the fixed scanner's: the time guarantee \
+             counts offsets in frames"
+                .into(),
+        ));
+    }
     if r.fixed == r.probe {
         return Err((key("probe"), "must differ from `fixed`".into()));
     }
