@@ -177,8 +177,8 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let reg = register::register(&cleaned, &lev.level, &init.map_t_levelled, ready, &settings)
         .expect("registered");
     eprintln!(
-        "registration: {:?}, {} iterations, inliers {:.2}",
-        reg.reg.verdict, reg.reg.iterations, reg.reg.inlier_ratio
+        "registration: {:?}, {} iterations, inliers {:.2} of {} source points",
+        reg.reg.verdict, reg.reg.iterations, reg.reg.inlier_ratio, reg.reg.source_points
     );
     let mut in_map = Vec::new();
     transform_into(&reg.map_t_levelled, &lev.points, &mut in_map);
@@ -219,6 +219,9 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
                 &mut out,
             )
         })
+    });
+    g.bench_function("register_source_prep", |b| {
+        b.iter(|| twinfuse_spatial::GicpCloud::new(black_box(&cleaned), &settings.source_prep))
     });
     g.bench_function("register", |b| {
         b.iter(|| {

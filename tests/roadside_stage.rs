@@ -176,7 +176,10 @@ fn street_pose_and_clock_offset_are_recovered_and_guaranteed() {
         serde_json::from_slice(&std::fs::read(dir.path().join("map.json")).unwrap()).unwrap();
     let info: twinfuse::roadside::record::MapInfo =
         serde_json::from_value(json["map"].clone()).unwrap();
-    assert_eq!((info.frame.as_str(), info.jprcs_zone, info.epsg), ("jprcs", Some(9), Some(6677)));
+    assert_eq!(
+        (info.frame.as_str(), info.jprcs_zone, info.epsg),
+        ("jprcs", Some(9), Some(6677))
+    );
     assert!(info.map_frame().is_ok());
     assert_eq!(json["stats"]["guaranteed"], 3);
 }
