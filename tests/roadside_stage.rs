@@ -357,3 +357,29 @@ fn roadside_config_errors_name_the_key() {
     assert!(parse(&enu).is_ok());
     assert!(parse(&CONFIG.replace("output = \"out\"", "output = \"out\"\nbogus = 1")).is_err());
 }
+
+#[test]
+fn the_processor_is_built_with_the_stage_and_writes_its_files_at_the_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = Config::parse(CONFIG, Path::new("t.toml"), dir.path()).unwrap();
+    // The base map PCD the config names is missing: the error names the key and the file.
+    let err = twinfuse::pipeline::build_processor(&cfg, &[])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("roadside.base_map.pcd") && err.contains("unused.pcd"),
+        "{err}"
+    );
+    BaseMap::from_points(vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        .save_pcd(&dir.path().join("unused.pcd"))
+        .unwrap();
+    // Three points are too few for a G-ICP target: the stage runs and guarantees nothing.
+    let p = twinfuse::pipeline::build_processor(&cfg, &[]).unwrap();
+    assert!(p.roadside().is_some());
+    let summary = p.finish(Timestamp::from_ns(0));
+    assert_eq!(summary.roadside.unwrap().mobile_frames, 0);
+    for f in ["guarantee.jsonl", "map.json", "map.pcd", "map.png"] {
+        assert!(dir.path().join("out").join(f).exists(), "{f}");
+    }
+}
