@@ -29,6 +29,7 @@ fn ptp_stamped_avia_with_imu_at_200_hz() {
         daemon: DaemonConfig::default(),
         sensors: vec![s],
         fusion: None,
+        roadside: None,
         serial: Vec::new(),
         sinks: Vec::new(),
         base_dir: PathBuf::new(),

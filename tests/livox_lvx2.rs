@@ -29,6 +29,7 @@ fn config() -> Config {
         daemon: DaemonConfig::default(),
         sensors: vec![s],
         fusion: None,
+        roadside: None,
         serial: Vec::new(),
         sinks: Vec::new(),
         base_dir: PathBuf::new(),
