@@ -144,7 +144,7 @@ fn the_feature_poor_variant_from_the_cli_replays_with_zero_errors() {
             "--scenario",
             "roadside-feature-poor",
             "--seconds",
-            "2",
+            "5",
         ])
         .args(["--seed", "22", "--clock-offset-ms", "-41.5", "--out"])
         .arg(d)
@@ -174,5 +174,26 @@ fn the_feature_poor_variant_from_the_cli_replays_with_zero_errors() {
     let stderr = String::from_utf8_lossy(&replay.stderr);
     assert!(replay.status.success(), "{stderr}");
     assert!(!stderr.contains("error:"), "{stderr}");
+    // The guarantee stage ran on every probe frame, and in a scene with nothing to register
+    // against and nothing moving but the probe it vouches for nothing falsely.
+    let json = d.join("evaluation.json");
+    let eval = Command::new(exe)
+        .args(["evaluate", "--scenario"])
+        .arg(d)
+        .arg("--output")
+        .arg(d.join("out/roadside"))
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        eval.status.success(),
+        "{}",
+        String::from_utf8_lossy(&eval.stderr)
+    );
+    let e: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert!(e["frames_in_truth"].as_u64().unwrap() >= 40, "{e}");
+    assert_eq!(e["frames_evaluated"], e["frames_in_truth"], "{e}");
+    assert_eq!(e["false_guarantees"], 0, "{e}");
     run(d, &f);
 }

@@ -82,11 +82,13 @@ pub fn config_text(f: &ScenarioFacts) -> String {
         f.world_origin.lat_deg,
         f.world_origin.lon_deg,
     );
+    // The fixed scanner's points stay in its own frame: `[roadside].fixed_pose` (its survey)
+    // puts them into the map, as a real site is set up.
     s += &livox_sensor(
         "fixed",
         &f.fixed.lidar,
         55501,
-        &iso_of(&f.fixed.pose_world),
+        &Isometry3::identity(),
         period_ms,
     );
     s += &livox_sensor(
@@ -111,6 +113,20 @@ path = "/dev/ttyAHRS"
 baud = 921600
 extrinsic = {ahrs}
 
+[roadside]
+fixed = "fixed"
+probe = "probe"
+gnss = "gnss"
+ahrs = "ahrs"
+fixed_pose = {{ lat_deg = {lat:?}, lon_deg = {lon:?}, h_m = {h}, heading_deg = {heading}, pitch_deg = {pitch}, roll_deg = {roll} }}
+map_frame = {{ jprcs_zone = {zone} }}
+# The probe's body covers any voxel for 1.3 s (2 m at 1.5 m/s): over three seconds it
+# stays below the base map's share of frames and is not taken for scenery.
+base_map = {{ seconds = 3.0 }}
+vehicle_size_m = [{vl}, {vw}, {vh}]
+body_centre_in_vehicle_m = [0.0, 0.0, {bz}]
+output = "out/roadside"
+
 [[sink]]
 path = "out/points"
 input = "points"
@@ -123,6 +139,17 @@ formats = ["jsonl"]
 queue = 4096
 "#,
         ahrs = extrinsic(&iso_of(&p.ahrs_to_vehicle)),
+        lat = f.fixed.position.lat_deg,
+        lon = f.fixed.position.lon_deg,
+        h = num(f.fixed.position.h_m),
+        heading = num(f.fixed.heading_deg),
+        pitch = num(f.fixed.pitch_deg),
+        roll = num(f.fixed.roll_deg),
+        zone = f.jprcs_zone,
+        vl = num(p.vehicle_size_m[0]),
+        vw = num(p.vehicle_size_m[1]),
+        vh = num(p.vehicle_size_m[2]),
+        bz = num(p.vehicle_size_m[2] / 2.0),
     );
     s
 }
