@@ -1,5 +1,5 @@
 //! The static base map of a fixed scanner and the difference detection against it: a map
-//! point is a voxel seen in enough of the first N frames (so passers-by while it is built
+//! point is a voxel seen over enough of the first N frames (so passers-by while it is built
 //! do not become background); a frame point with no map point within r is dynamic.
 
 use std::collections::HashMap;
@@ -49,6 +49,7 @@ struct VoxelAccumulator {
     sum: [f64; 3],
     points: u64,
     frames: u32,
+    first_frame: u32,
     last_frame: u32,
 }
 
@@ -75,6 +76,7 @@ impl BaseMapBuilder {
                 sum: [0.0; 3],
                 points: 0,
                 frames: 0,
+                first_frame: frame,
                 last_frame: 0,
             });
             for (sum, c) in acc.sum.iter_mut().zip(p) {
@@ -93,14 +95,22 @@ impl BaseMapBuilder {
         self.frames
     }
 
-    /// The map of the voxels seen in at least `min_fraction` of the frames (0..=1; 0 keeps
-    /// every voxel), ordered by voxel key so the result does not depend on hashing.
+    /// The map of the voxels seen from first to last sighting over at least `min_fraction`
+    /// of the frames (0..=1; 0 keeps every voxel), and in two frames or more when there are
+    /// two; ordered by voxel key so the result does not depend on hashing.
+    ///
+    /// The span, not the count: a non-repetitive scanner (Livox) hits a static voxel in only
+    /// some frames but from the first second to the last, while a passer-by or a slow
+    /// vehicle fills a voxel in every frame of the short time it is there.
     pub fn build(&self, min_fraction: f32) -> BaseMap {
         let need = (min_fraction.clamp(0.0, 1.0) * self.frames as f32).ceil() as u32;
+        let sightings = if need == 0 { 1 } else { self.frames.min(2) };
         let mut kept: Vec<(u64, Point)> = self
             .voxels
             .iter()
-            .filter(|(_, v)| v.frames >= need.max(1))
+            .filter(|(_, v)| {
+                v.last_frame - v.first_frame + 1 >= need.max(1) && v.frames >= sightings
+            })
             .map(|(k, v)| {
                 let n = v.points as f64;
                 (
@@ -195,6 +205,25 @@ mod tests {
         assert_eq!(strict.cloud().len(), 2500);
         assert!(strict.cloud().points().iter().all(|p| p[2] == 0.0));
         assert_eq!(b.build(0.0).cloud().len(), 2510);
+    }
+
+    /// A non-repetitive scanner hits a wall voxel now and then from the first frame to the
+    /// last; a slow vehicle fills its voxel in every frame of the short while it is there.
+    #[test]
+    fn sporadic_but_lasting_voxels_are_static_brief_ones_are_not() {
+        let mut b = BaseMapBuilder::new(0.1).unwrap();
+        for f in 0..10 {
+            let mut frame = Vec::new();
+            if f % 4 == 0 || f == 9 {
+                frame.push([5.05, 0.05, 1.05]);
+            }
+            if (3..=6).contains(&f) {
+                frame.push([1.05, 1.05, 0.55]);
+            }
+            b.add_frame(&frame);
+        }
+        let map = b.build(0.5);
+        assert_eq!(map.cloud().points(), &[[5.05, 0.05, 1.05]]);
     }
 
     #[test]

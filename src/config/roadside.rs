@@ -114,7 +114,8 @@ pub struct RoadsideConfig {
     #[serde(default = "default_voxel")]
     pub voxel_m: f64,
     pub base_map: BaseMapSource,
-    /// Base-map voxels must be seen in this share of its frames (passers-by are not).
+    /// Base-map voxels must be seen from first to last sighting over this share of its frames
+    /// (passers-by and the probe, filling a voxel only briefly, are not).
     #[serde(default = "default_min_fraction")]
     pub base_map_min_fraction: f32,
     /// A fixed point with no base-map point this close is dynamic.
