@@ -1,7 +1,8 @@
 //! Probe identification and initial alignment: the fixed frame's dynamic points are
 //! clustered and the cluster consistent with the GNSS hint and the vehicle's size is the
-//! probe; its centroid and the AHRS yaw place the levelled mobile cloud in the map. Data
-//! cleaning then drops the mobile points that lie on other moving objects.
+//! probe; its body, placed from the faces the fixed scanner saw, and the AHRS yaw put the
+//! levelled mobile cloud in the map. Data cleaning then drops the mobile points that lie on
+//! other moving objects.
 
 use nalgebra::{Isometry3, Vector3};
 use twinfuse_geo::Geodetic;
@@ -50,14 +51,22 @@ pub fn identify_and_align(
     let map_yaw = s.site.map_yaw_from_enu_yaw(hint, enu_yaw).map_err(geo)?;
     let yaw_only = map_t_levelled(Vector3::zeros(), map_yaw);
     let centre = yaw_only * nalgebra::Point3::from(s.body_centre);
+    let scanner = s.map_t_fixed.translation.vector;
+    let body = clusters
+        .get(id.cluster)
+        .map_or([identified.x, identified.y], |c| {
+            body_from_faces(
+                c,
+                dynamic,
+                map_yaw,
+                [scanner.x, scanner.y],
+                s.vehicle_footprint_m,
+            )
+        });
     // Horizontal position from the identification; height from the GNSS hint, because the
     // fixed scanner sees the body's upper sides and its centroid says little about where
     // the vehicle reference is vertically. G-ICP refines both.
-    let position = Vector3::new(
-        identified.x - centre.x,
-        identified.y - centre.y,
-        hint_local.z,
-    );
+    let position = Vector3::new(body[0] - centre.x, body[1] - centre.y, hint_local.z);
     Ok(InitialAlignment {
         identified,
         distance_to_hint_m: id.distance_to_hint,
@@ -66,6 +75,51 @@ pub fn identify_and_align(
         map_t_levelled: map_t_levelled(position, map_yaw),
         map_yaw,
     })
+}
+
+/// The body's horizontal centre from the faces the fixed scanner saw. The cluster's
+/// centroid lies on the sides facing the scanner, up to half a body length off; along each
+/// body axis (from the AHRS heading) a face is seen at the cluster's extreme nearer the
+/// scanner, so the centre lies half the body's size beyond it. Where the scanner looks at
+/// the body side-on along an axis (between the extremes), or the cluster spans the whole
+/// size, the middle of the extent is the centre.
+pub fn body_from_faces(
+    c: &twinfuse_spatial::Cluster,
+    points: &[Point],
+    map_yaw: f64,
+    scanner: [f64; 2],
+    footprint: [f64; 2],
+) -> [f64; 2] {
+    let (sin, cos) = map_yaw.sin_cos();
+    let axes = [[cos, sin], [-sin, cos]];
+    let along = |p: [f64; 2], a: [f64; 2]| p[0] * a[0] + p[1] * a[1];
+    let mut centre = [0.0; 2];
+    for (k, a) in axes.iter().enumerate() {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in c.indices.iter().filter_map(|&i| points.get(i as usize)) {
+            let u = along([f64::from(p[0]), f64::from(p[1])], *a);
+            lo = lo.min(u);
+            hi = hi.max(u);
+        }
+        if !lo.is_finite() {
+            return [c.centroid[0], c.centroid[1]];
+        }
+        let half = footprint[k] / 2.0;
+        let su = along(scanner, *a);
+        centre[k] = if hi - lo >= 2.0 * half {
+            (lo + hi) / 2.0
+        } else if su < lo {
+            lo + half
+        } else if su > hi {
+            hi - half
+        } else {
+            (lo + hi) / 2.0
+        };
+    }
+    [
+        centre[0] * axes[0][0] + centre[1] * axes[1][0],
+        centre[0] * axes[0][1] + centre[1] * axes[1][1],
+    ]
 }
 
 /// What data cleaning did.
@@ -102,5 +156,57 @@ pub fn clean(
     CleanStats {
         input: levelled.len(),
         on_moving_objects: dropped,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use twinfuse_spatial::Cluster;
+
+    /// Points on the two faces of a 2.0 x 1.2 box (centre (10, 5), heading 30 deg) that a
+    /// scanner at the origin sees: the rear face and the right side.
+    fn seen_faces() -> (Vec<Point>, Cluster) {
+        let yaw = 30f64.to_radians();
+        let (s, c) = yaw.sin_cos();
+        let to_map = |u: f64, v: f64| [10.0 + u * c - v * s, 5.0 + u * s + v * c];
+        let mut pts = Vec::new();
+        for i in 0..=20 {
+            let t = f64::from(i) / 20.0;
+            for z in [0.4f32, 0.8, 1.2] {
+                let [x, y] = to_map(-1.0, -0.6 + 1.2 * t);
+                pts.push([x as f32, y as f32, z]);
+                let [x, y] = to_map(-1.0 + 2.0 * t, -0.6);
+                pts.push([x as f32, y as f32, z]);
+            }
+        }
+        let n = pts.len() as f64;
+        let centroid = [
+            pts.iter().map(|p| f64::from(p[0])).sum::<f64>() / n,
+            pts.iter().map(|p| f64::from(p[1])).sum::<f64>() / n,
+            0.8,
+        ];
+        let cluster = Cluster {
+            indices: (0..pts.len() as u32).collect(),
+            centroid,
+            min: [0.0; 3],
+            max: [0.0; 3],
+        };
+        (pts, cluster)
+    }
+
+    #[test]
+    fn the_body_centre_lies_half_a_size_beyond_the_faces_seen() {
+        let (pts, c) = seen_faces();
+        let centroid_error = (c.centroid[0] - 10.0).hypot(c.centroid[1] - 5.0);
+        assert!(centroid_error > 0.4, "{centroid_error}");
+        let b = body_from_faces(&c, &pts, 30f64.to_radians(), [0.0, 0.0], [2.0, 1.2]);
+        assert!(
+            (b[0] - 10.0).abs() < 1e-5 && (b[1] - 5.0).abs() < 1e-5,
+            "{b:?}"
+        );
+        // Seen side-on along its length from abeam, the length's middle is kept.
+        let side_on = body_from_faces(&c, &pts, 30f64.to_radians(), [10.0, 5.0], [2.0, 1.2]);
+        assert!((side_on[0] - 10.0).abs() < 1e-5, "{side_on:?}");
     }
 }

@@ -93,6 +93,8 @@ pub struct StageSettings {
     pub clustering: EuclideanClustering,
     pub identifier: ProbeIdentifier,
     pub body_centre: Vector3<f64>,
+    /// The probe body's length and width (metres), to place it from the faces seen.
+    pub vehicle_footprint_m: [f64; 2],
     pub max_range_m: f32,
     /// A mobile point within this of a dynamic fixed point, and not within
     /// `dynamic_radius_m` of the base map, is on another moving object.
@@ -193,6 +195,7 @@ impl StageSettings {
             },
             identifier,
             body_centre: Vector3::from(cfg.body_centre_in_vehicle_m),
+            vehicle_footprint_m: [f64::from(l), f64::from(w)],
             max_range_m: cfg.max_range_m,
             // The initial alignment is off by up to a metre (the fixed scanner sees one side
             // of the vehicle), so "near a moving object" needs that much slack.
