@@ -22,9 +22,17 @@ pub enum Fill {
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
-    /// Seconds of simulated driving.
-    #[arg(long, default_value_t = 3.0)]
-    seconds: f64,
+    /// Seconds of simulated driving (default 3; 10 with --scenario, whose first 3 s build the
+    /// base map).
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// Instead of the dual-OS1 drive: generate this scenario into --out, replay it through
+    /// the daemon with its roadside guarantee stage, and evaluate the result.
+    #[arg(long, value_enum)]
+    scenario: Option<Scenario>,
+    /// Seed of the scenario (with --scenario).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
     /// Output folder.
     #[arg(long, default_value = "demo-out")]
     out: PathBuf,
@@ -65,8 +73,12 @@ pub struct SimArgs {
 }
 
 pub fn cmd_demo(a: &DemoArgs) -> Result<()> {
+    if let Some(scenario) = a.scenario {
+        return cmd_demo_scenario(a, scenario);
+    }
+    let seconds = a.seconds.unwrap_or(3.0);
     let opts = DemoOptions {
-        seconds: a.seconds,
+        seconds,
         out: a.out.clone(),
         npy: a.npy,
         fill: match a.fill {
@@ -76,8 +88,7 @@ pub fn cmd_demo(a: &DemoArgs) -> Result<()> {
         },
     };
     eprintln!(
-        "twinfuse demo: two simulated OS1-32 (1024x20) on a car, {} s live over loopback UDP",
-        a.seconds
+        "twinfuse demo: two simulated OS1-32 (1024x20) on a car, {seconds} s live over loopback UDP"
     );
     let s = run_demo(&opts)?;
     println!("{}", live_summary(&s.live).trim_end());
@@ -98,6 +109,50 @@ pub fn cmd_demo(a: &DemoArgs) -> Result<()> {
         );
     }
     println!("fused frames written to {}/", s.out.display());
+    Ok(())
+}
+
+/// The roadside scenario end to end: simulate, replay through the daemon's own path (the
+/// stage writes guarantee.jsonl, map.pcd, map.png, map.json), evaluate against the truth.
+fn cmd_demo_scenario(a: &DemoArgs, scenario: Scenario) -> Result<()> {
+    let sim = SimArgs {
+        out: a.out.clone(),
+        seconds: a.seconds.unwrap_or(10.0),
+        scenario: Some(scenario),
+        seed: a.seed,
+        clock_offset_ms: None,
+    };
+    cmd_sim_scenario(&sim, scenario)?;
+    let dir = &a.out;
+    let facts: twinfuse_sim::roadside::ScenarioFacts = serde_json::from_slice(
+        &std::fs::read(dir.join(twinfuse_sim::roadside::FACTS_FILE))
+            .with_context(|| format!("reading {}", dir.display()))?,
+    )?;
+    let captures = [
+        dir.join(&facts.fixed.lidar.capture),
+        dir.join(&facts.probe.lidar.capture),
+    ];
+    let serial = [
+        format!("gnss={}", dir.join(&facts.probe.gnss_log).display()),
+        format!("ahrs={}", dir.join(&facts.probe.ahrs_log).display()),
+    ];
+    super::cmd_replay(
+        &dir.join(twinfuse_sim::roadside::CONFIG_FILE),
+        &captures,
+        &serial,
+        None,
+    )?;
+    let output = dir.join("out/roadside");
+    super::evaluate::cmd_evaluate(&super::evaluate::EvaluateArgs {
+        scenario: dir.clone(),
+        json: Some(output.join("evaluation.json")),
+        output: output.clone(),
+        position_tolerance_m: 0.06,
+    })?;
+    println!(
+        "4D map, top view and per-frame guarantees in {}/ (map.pcd, map.png, guarantee.jsonl)",
+        output.display()
+    );
     Ok(())
 }
 

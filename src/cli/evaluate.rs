@@ -15,16 +15,16 @@ use twinfuse_sim::roadside::{FACTS_FILE, ProbeFrameTruth, ScenarioFacts, TRUTH_F
 pub struct EvaluateArgs {
     /// The scenario directory (scenario.json, truth.jsonl).
     #[arg(long)]
-    scenario: PathBuf,
+    pub scenario: PathBuf,
     /// The roadside stage's output directory (guarantee.jsonl, map.json).
     #[arg(long)]
-    output: PathBuf,
+    pub output: PathBuf,
     /// Also write the figures as JSON here.
     #[arg(long)]
-    json: Option<PathBuf>,
+    pub json: Option<PathBuf>,
     /// A position guarantee with a larger residual is a false guarantee, metres.
     #[arg(long, default_value_t = 0.06)]
-    position_tolerance_m: f64,
+    pub position_tolerance_m: f64,
 }
 
 /// min / mean / max (and median, 95th percentile) of a set of values.
