@@ -3,7 +3,7 @@
 //! the method the GSI publishes (Kawase 2011). No crate does this without PROJ's C library,
 //! and the series is short; it is checked against PROJ's answers for all 19 zones.
 
-use super::{GeoError, Geodetic, GridPoint};
+use super::{BatchError, GeoError, Geodetic, GridPoint, small_arg};
 
 /// GRS80 semi-major axis, metres.
 const A_GRS80: f64 = 6_378_137.0;
@@ -123,47 +123,111 @@ impl JprcsZone {
     /// Ellipsoidal (xi, eta) on the Transverse Mercator of the series, for a latitude and a
     /// longitude difference from the central meridian, both in radians.
     ///
-    /// Written for speed (the map projects every point of every frame): the conformal
-    /// latitude takes one `powf` instead of two `atanh` and a `sinh`, the double-angle
-    /// functions of xi' and eta' come from algebra instead of `sin`/`cosh` calls, and the six
-    /// series terms are summed by Clenshaw's recurrence on the complex angle 2(xi' + i eta').
+    /// Written for speed (the map projects every point of every frame). The conformal
+    /// latitude comes from sin/cos of the latitude and short series (no `powf`, no `atanh`);
+    /// near the central meridian, which is everywhere a zone is meant to be used, the
+    /// spherical Transverse Mercator needs no further libm call at all; the six Krueger
+    /// terms are summed by Clenshaw's recurrence on the complex angle 2(xi' + i eta') whose
+    /// sin/cos and sinh/cosh come from algebra.
+    #[inline(always)]
     fn forward_xi_eta(&self, lat: f64, dlon: f64) -> (f64, f64) {
-        let e = self.e;
-        let s = lat.sin();
-        let (sin_l, cos_l) = dlon.sin_cos();
-        // q = exp(atanh(s) - e atanh(e s)); t = sinh(ln q) is tan of the conformal latitude.
-        let q = ((1.0 + s) / (1.0 - s)).sqrt() * ((1.0 - e * s) / (1.0 + e * s)).powf(e / 2.0);
-        let t = 0.5 * (q - 1.0 / q);
-        let xi1 = t.atan2(cos_l);
-        let u = sin_l / (1.0 + t * t).sqrt();
-        // r = exp(2 eta'), since eta' = atanh(u).
-        let r = (1.0 + u) / (1.0 - u);
-        let eta1 = 0.5 * r.ln();
-        let rho2 = t * t + cos_l * cos_l;
-        let (s2, c2) = (2.0 * t * cos_l / rho2, (cos_l * cos_l - t * t) / rho2);
-        let (sh2, ch2) = (0.5 * (r - 1.0 / r), 0.5 * (r + 1.0 / r));
-        // Clenshaw: sum_j alpha_j sin(j theta) = b1 sin(theta), theta = 2 zeta' (complex).
-        let (ar, ai) = (2.0 * c2 * ch2, -2.0 * s2 * sh2);
-        let (mut b1r, mut b1i, mut b2r, mut b2i) = (0.0, 0.0, 0.0, 0.0);
-        for a in self.alpha.iter().rev() {
-            let b0r = ar * b1r - ai * b1i - b2r + a;
-            let b0i = ar * b1i + ai * b1r - b2i;
-            (b2r, b2i, b1r, b1i) = (b1r, b1i, b0r, b0i);
-        }
-        let (sr, si) = (s2 * ch2, c2 * sh2);
-        (xi1 + sr * b1r - si * b1i, eta1 + sr * b1i + si * b1r)
+        self.xi_eta::<false>(lat, dlon)
+    }
+
+    /// `LIBM_ONLY` takes the general branch everywhere, for the tests that check the two
+    /// branches against each other.
+    #[inline(always)]
+    fn xi_eta<const LIBM_ONLY: bool>(&self, lat: f64, dlon: f64) -> (f64, f64) {
+        let (s, c) = lat.sin_cos();
+        // psi = atanh(s) - b is the isometric latitude; sigma = c sinh(psi) = c tan(chi).
+        let b = self.e * small_arg::atanh_small(self.e * s);
+        let (sinh_b, coshm1_b) = small_arg::sinh_coshm1_tiny(b);
+        let sigma = s * (1.0 + coshm1_b) - sinh_b;
+        let (xi1, u, x) = if !LIBM_ONLY && dlon.abs() <= small_arg::SIN_VERS_MAX {
+            let (sin_l, vers_l) = small_arg::sin_vers(dlon);
+            let cos_l = 1.0 - vers_l;
+            // xi' = atan(sigma / (c cos_l)) as lat + atan(gamma): gamma is the
+            // atan-difference formula, with cos_l and cosh(b) entering as 1 - cos_l and
+            // cosh(b) - 1 so that nothing cancels; |gamma| < 0.007.
+            let gamma = c * (s * (coshm1_b + vers_l) - sinh_b) / (c * c * cos_l + s * sigma);
+            let u = sin_l * c / (c * c + sigma * sigma).sqrt();
+            (lat + small_arg::atan_small(gamma), u, c * cos_l)
+        } else {
+            let (sin_l, cos_l) = dlon.sin_cos();
+            let u = sin_l * c / (c * c + sigma * sigma).sqrt();
+            (sigma.atan2(c * cos_l), u, c * cos_l)
+        };
+        // eta' = atanh(u); near the meridian |u| < 0.1, the series' domain.
+        let eta1 = if u.abs() <= 0.1 {
+            small_arg::atanh_small(u)
+        } else {
+            u.atanh()
+        };
+        // tan(xi') = sigma / x: double angles by algebra.
+        let rho2 = x * x + sigma * sigma;
+        let (s2, c2) = (2.0 * x * sigma / rho2, (x * x - sigma * sigma) / rho2);
+        let w = 1.0 - u * u;
+        let (sh2, ch2) = (2.0 * u / w, (1.0 + u * u) / w);
+        let (dxi, deta) = clenshaw_complex(&self.alpha, s2, c2, sh2, ch2);
+        (xi1 + dxi, eta1 + deta)
     }
 
     /// Geodetic JGD2011 to grid (northing X, easting Y); height passes through.
     pub fn forward(&self, g: Geodetic) -> Result<GridPoint, GeoError> {
         g.check()?;
+        Ok(self.forward_checked(g))
+    }
+
+    #[inline(always)]
+    fn forward_checked(&self, g: Geodetic) -> GridPoint {
         let (xi, eta) =
             self.forward_xi_eta(g.lat_deg.to_radians(), g.lon_deg.to_radians() - self.lon0);
-        Ok(GridPoint {
+        GridPoint {
             north_m: self.k0_a * (xi - self.origin_xi),
             east_m: self.k0_a * eta,
             h_m: g.h_m,
-        })
+        }
+    }
+
+    /// [`forward`](Self::forward) over a batch, for the per-frame path: `out[i]` is the grid
+    /// position of `points[i]`. An invalid point does not stop the batch: its slot is set
+    /// to NaN, every valid point is still projected, and the error counts the rejects and
+    /// names the first.
+    pub fn forward_many(
+        &self,
+        points: &[Geodetic],
+        out: &mut [GridPoint],
+    ) -> Result<(), BatchError> {
+        if points.len() != out.len() {
+            return Err(BatchError::Length {
+                points: points.len(),
+                out: out.len(),
+            });
+        }
+        let mut rejected = 0usize;
+        let mut first = None;
+        for (i, (g, o)) in points.iter().zip(out.iter_mut()).enumerate() {
+            match g.check() {
+                Ok(()) => *o = self.forward_checked(*g),
+                Err(e) => {
+                    rejected += 1;
+                    first.get_or_insert((i, e));
+                    *o = GridPoint {
+                        north_m: f64::NAN,
+                        east_m: f64::NAN,
+                        h_m: f64::NAN,
+                    };
+                }
+            }
+        }
+        match first {
+            None => Ok(()),
+            Some((index, error)) => Err(BatchError::Rejected {
+                rejected,
+                index,
+                error,
+            }),
+        }
     }
 
     /// Grid (northing X, easting Y) back to geodetic JGD2011.
@@ -173,18 +237,21 @@ impl JprcsZone {
         }
         let xi = p.north_m / self.k0_a + self.origin_xi;
         let eta = p.east_m / self.k0_a;
-        let (mut xi1, mut eta1) = (xi, eta);
-        for (j, b) in self.beta.iter().enumerate() {
-            let k = 2.0 * (j as f64 + 1.0);
-            xi1 -= b * (k * xi).sin() * (k * eta).cosh();
-            eta1 -= b * (k * xi).cos() * (k * eta).sinh();
-        }
-        let chi = (xi1.sin() / eta1.cosh()).asin();
-        let mut lat = chi;
-        for (j, d) in self.delta.iter().enumerate() {
-            lat += d * (2.0 * (j as f64 + 1.0) * chi).sin();
-        }
-        let lon = self.lon0 + eta1.sinh().atan2(xi1.cos());
+        // Spherical (xi', eta') = zeta - sum beta_j sin(2 j zeta), one Clenshaw sum.
+        let (s2, c2) = (2.0 * xi).sin_cos();
+        let (sh2, ch2) = sinh_cosh(2.0 * eta);
+        let (dxi, deta) = clenshaw_complex(&self.beta, s2, c2, sh2, ch2);
+        let (xi1, eta1) = (xi - dxi, eta - deta);
+        let (sin_xi1, cos_xi1) = xi1.sin_cos();
+        let (sinh_eta1, cosh_eta1) = sinh_cosh(eta1);
+        // Conformal latitude chi: sin(chi) = sin(xi') / cosh(eta'), and
+        // cosh^2 - sin^2 = cos^2 + sinh^2 gives cos(chi) without cancellation.
+        let h = cos_xi1.hypot(sinh_eta1);
+        let chi = sin_xi1.atan2(h);
+        let d = cosh_eta1 * cosh_eta1;
+        let (s2chi, c2chi) = (2.0 * sin_xi1 * h / d, (h * h - sin_xi1 * sin_xi1) / d);
+        let lat = chi + clenshaw_real(&self.delta, s2chi, c2chi);
+        let lon = self.lon0 + sinh_eta1.atan2(cos_xi1);
         let g = Geodetic {
             lat_deg: lat.to_degrees(),
             lon_deg: lon.to_degrees(),
@@ -193,6 +260,40 @@ impl JprcsZone {
         g.check()?;
         Ok(g)
     }
+}
+
+/// (sinh x, cosh x) from one `exp_m1`, exact in relative terms near zero too.
+fn sinh_cosh(x: f64) -> (f64, f64) {
+    let m = x.exp_m1();
+    let half = 0.5 * m / (m + 1.0);
+    (half * (m + 2.0), 1.0 + half * m)
+}
+
+/// sum_j k_j sin(j theta) for the complex theta = a + i b, given sin a, cos a, sinh b,
+/// cosh b; returns (real, imaginary). Clenshaw's recurrence
+/// b_j = k_j + 2 cos(theta) b_(j+1) - b_(j+2), sum = b_1 sin(theta), costs one complex
+/// multiply a term instead of a sin/cosh pair.
+#[inline(always)]
+fn clenshaw_complex(k: &[f64; 6], s2: f64, c2: f64, sh2: f64, ch2: f64) -> (f64, f64) {
+    let (ar, ai) = (2.0 * c2 * ch2, -2.0 * s2 * sh2);
+    let (mut b1r, mut b1i, mut b2r, mut b2i) = (0.0, 0.0, 0.0, 0.0);
+    for &kj in k.iter().rev() {
+        let b0r = ar * b1r - ai * b1i - b2r + kj;
+        let b0i = ar * b1i + ai * b1r - b2i;
+        (b2r, b2i, b1r, b1i) = (b1r, b1i, b0r, b0i);
+    }
+    let (sr, si) = (s2 * ch2, c2 * sh2);
+    (sr * b1r - si * b1i, sr * b1i + si * b1r)
+}
+
+/// sum_j k_j sin(j theta) for a real theta given by its sin and cos.
+fn clenshaw_real(k: &[f64; 6], s: f64, c: f64) -> f64 {
+    let a = 2.0 * c;
+    let (mut b1, mut b2) = (0.0, 0.0);
+    for &kj in k.iter().rev() {
+        (b2, b1) = (b1, a * b1 - b2 + kj);
+    }
+    b1 * s
 }
 
 #[cfg(test)]
@@ -211,6 +312,86 @@ mod tests {
             );
             assert_eq!(p.h_m, 12.5);
         }
+    }
+
+    #[test]
+    fn near_meridian_series_agree_with_the_libm_branch() {
+        let z = JprcsZone::new(9).unwrap();
+        let mut worst = 0.0f64;
+        for i in -180..=180 {
+            let lat = (f64::from(i) * 0.5).to_radians();
+            for j in -100..=100 {
+                let dlon = small_arg::SIN_VERS_MAX * f64::from(j) / 100.0;
+                let (xf, ef) = z.xi_eta::<false>(lat, dlon);
+                let (xl, el) = z.xi_eta::<true>(lat, dlon);
+                worst = worst.max((xf - xl).abs()).max((ef - el).abs());
+            }
+        }
+        // 1e-15 rad of xi or eta is 6 nm on the grid.
+        assert!(worst < 1e-15, "{worst:e}");
+    }
+
+    #[test]
+    fn forward_is_continuous_across_the_branch_limit() {
+        let z = JprcsZone::new(9).unwrap();
+        for lat in [-60.0f64, 0.0, 20.0, 36.0, 46.0, 89.9] {
+            let lat = lat.to_radians();
+            let below = z.xi_eta::<false>(lat, small_arg::SIN_VERS_MAX);
+            let above = z.xi_eta::<false>(lat, small_arg::SIN_VERS_MAX.next_up());
+            assert!((below.0 - above.0).abs() < 1e-15, "{below:?} {above:?}");
+            assert!((below.1 - above.1).abs() < 1e-15, "{below:?} {above:?}");
+        }
+    }
+
+    #[test]
+    fn inverse_undoes_forward_far_from_the_meridian_too() {
+        let z = JprcsZone::new(9).unwrap();
+        for (lat, lon) in [
+            (36.0, 139.8),
+            (-45.0, 150.0),
+            (89.0, 170.0),
+            (0.0, 120.0),
+            (30.0, 129.0),
+        ] {
+            let g = Geodetic::new(lat, lon, 5.0);
+            let back = z.inverse(z.forward(g).unwrap()).unwrap();
+            assert!(
+                (back.lat_deg - lat).abs() < 1e-9 && (back.lon_deg - lon).abs() < 1e-9,
+                "{g:?} -> {back:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn forward_many_matches_forward_and_keeps_the_good_points() {
+        let z = JprcsZone::new(9).unwrap();
+        let pts = [
+            Geodetic::new(35.7, 139.8, 1.0),
+            Geodetic::new(f64::NAN, 139.8, 1.0),
+            Geodetic::new(36.1, 140.2, 2.0),
+            Geodetic::new(95.0, 139.8, 1.0),
+        ];
+        let mut out = [GridPoint {
+            north_m: 0.0,
+            east_m: 0.0,
+            h_m: 0.0,
+        }; 4];
+        assert_eq!(
+            z.forward_many(&pts, &mut out),
+            Err(BatchError::Rejected {
+                rejected: 2,
+                index: 1,
+                error: GeoError::NotFinite
+            })
+        );
+        assert_eq!(out[0], z.forward(pts[0]).unwrap());
+        assert_eq!(out[2], z.forward(pts[2]).unwrap());
+        assert!(out[1].north_m.is_nan() && out[3].east_m.is_nan());
+        assert_eq!(
+            z.forward_many(&pts[..1], &mut out),
+            Err(BatchError::Length { points: 1, out: 4 })
+        );
+        assert_eq!(z.forward_many(&pts[..1], &mut out[..1]), Ok(()));
     }
 
     #[test]

@@ -4,6 +4,7 @@
 
 mod enu;
 mod jprcs;
+mod small_arg;
 
 pub use enu::LocalEnu;
 pub use jprcs::JprcsZone;
@@ -20,6 +21,21 @@ pub enum GeoError {
     Longitude(f64),
     #[error("a coordinate is not a finite number")]
     NotFinite,
+}
+
+/// Why [`JprcsZone::forward_many`] did not project every point of a batch.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BatchError {
+    #[error("{points} points but room for {out} results")]
+    Length { points: usize, out: usize },
+    #[error(
+        "{rejected} point(s) not projected (their results are NaN); the first, index {index}: {error}"
+    )]
+    Rejected {
+        rejected: usize,
+        index: usize,
+        error: GeoError,
+    },
 }
 
 /// A JGD2011 (GRS80) geodetic position; `h_m` is ellipsoidal height, not height above MSL.
