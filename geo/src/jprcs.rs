@@ -3,6 +3,8 @@
 //! the method the GSI publishes (Kawase 2011). No crate does this without PROJ's C library,
 //! and the series is short; it is checked against PROJ's answers for all 19 zones.
 
+mod kernel;
+
 use super::{BatchError, GeoError, Geodetic, GridPoint, small_arg};
 
 /// GRS80 semi-major axis, metres.
@@ -35,6 +37,19 @@ const ORIGINS_DEG: [(f64, f64); 19] = [
     (26.0, 154.0),
 ];
 
+/// The coefficients of e atanh(e s) as a series in s (see `JprcsZone::conformal`); the
+/// first omitted one, e^16 / 15, is below 3e-19.
+fn conformal_coefficients(e: f64) -> [f64; 7] {
+    let e2 = e * e;
+    let mut c = [0.0; 7];
+    let mut power = e2;
+    for (k, ck) in c.iter_mut().enumerate() {
+        *ck = power / (2 * k + 1) as f64;
+        power *= e2;
+    }
+    c
+}
+
 /// One zone of the JPRCS, with the series coefficients precomputed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct JprcsZone {
@@ -48,8 +63,9 @@ pub struct JprcsZone {
     alpha: [f64; 6],
     beta: [f64; 6],
     delta: [f64; 6],
-    /// 2 sqrt(n) / (1 + n): the first eccentricity.
-    e: f64,
+    /// e^(2k+2) / (2k+1), k = 0..7 (e the first eccentricity): e atanh(e s) = s P(s^2),
+    /// the shift from the isometric latitude of the sphere to the ellipsoid's.
+    conformal: [f64; 7],
 }
 
 impl JprcsZone {
@@ -105,9 +121,10 @@ impl JprcsZone {
             alpha,
             beta,
             delta,
-            e: 2.0 * n.sqrt() / (1.0 + n),
+            conformal: conformal_coefficients(2.0 * n.sqrt() / (1.0 + n)),
         };
-        z.origin_xi = z.forward_xi_eta(z.lat0, 0.0).0;
+        let (s0, c0) = z.lat0.sin_cos();
+        z.origin_xi = z.xi_eta_near(z.lat0, s0, c0, 0.0).0;
         Ok(z)
     }
 
@@ -120,58 +137,6 @@ impl JprcsZone {
         6668 + u32::from(self.zone)
     }
 
-    /// Ellipsoidal (xi, eta) on the Transverse Mercator of the series, for a latitude and a
-    /// longitude difference from the central meridian, both in radians.
-    ///
-    /// Written for speed (the map projects every point of every frame). The conformal
-    /// latitude comes from sin/cos of the latitude and short series (no `powf`, no `atanh`);
-    /// near the central meridian, which is everywhere a zone is meant to be used, the
-    /// spherical Transverse Mercator needs no further libm call at all; the six Krueger
-    /// terms are summed by Clenshaw's recurrence on the complex angle 2(xi' + i eta') whose
-    /// sin/cos and sinh/cosh come from algebra.
-    #[inline(always)]
-    fn forward_xi_eta(&self, lat: f64, dlon: f64) -> (f64, f64) {
-        self.xi_eta::<false>(lat, dlon)
-    }
-
-    /// `LIBM_ONLY` takes the general branch everywhere, for the tests that check the two
-    /// branches against each other.
-    #[inline(always)]
-    fn xi_eta<const LIBM_ONLY: bool>(&self, lat: f64, dlon: f64) -> (f64, f64) {
-        let (s, c) = lat.sin_cos();
-        // psi = atanh(s) - b is the isometric latitude; sigma = c sinh(psi) = c tan(chi).
-        let b = self.e * small_arg::atanh_small(self.e * s);
-        let (sinh_b, coshm1_b) = small_arg::sinh_coshm1_tiny(b);
-        let sigma = s * (1.0 + coshm1_b) - sinh_b;
-        let (xi1, u, x) = if !LIBM_ONLY && dlon.abs() <= small_arg::SIN_VERS_MAX {
-            let (sin_l, vers_l) = small_arg::sin_vers(dlon);
-            let cos_l = 1.0 - vers_l;
-            // xi' = atan(sigma / (c cos_l)) as lat + atan(gamma): gamma is the
-            // atan-difference formula, with cos_l and cosh(b) entering as 1 - cos_l and
-            // cosh(b) - 1 so that nothing cancels; |gamma| < 0.007.
-            let gamma = c * (s * (coshm1_b + vers_l) - sinh_b) / (c * c * cos_l + s * sigma);
-            let u = sin_l * c / (c * c + sigma * sigma).sqrt();
-            (lat + small_arg::atan_small(gamma), u, c * cos_l)
-        } else {
-            let (sin_l, cos_l) = dlon.sin_cos();
-            let u = sin_l * c / (c * c + sigma * sigma).sqrt();
-            (sigma.atan2(c * cos_l), u, c * cos_l)
-        };
-        // eta' = atanh(u); near the meridian |u| < 0.1, the series' domain.
-        let eta1 = if u.abs() <= 0.1 {
-            small_arg::atanh_small(u)
-        } else {
-            u.atanh()
-        };
-        // tan(xi') = sigma / x: double angles by algebra.
-        let rho2 = x * x + sigma * sigma;
-        let (s2, c2) = (2.0 * x * sigma / rho2, (x * x - sigma * sigma) / rho2);
-        let w = 1.0 - u * u;
-        let (sh2, ch2) = (2.0 * u / w, (1.0 + u * u) / w);
-        let (dxi, deta) = clenshaw_complex(&self.alpha, s2, c2, sh2, ch2);
-        (xi1 + dxi, eta1 + deta)
-    }
-
     /// Geodetic JGD2011 to grid (northing X, easting Y); height passes through.
     pub fn forward(&self, g: Geodetic) -> Result<GridPoint, GeoError> {
         g.check()?;
@@ -180,12 +145,22 @@ impl JprcsZone {
 
     #[inline(always)]
     fn forward_checked(&self, g: Geodetic) -> GridPoint {
-        let (xi, eta) =
-            self.forward_xi_eta(g.lat_deg.to_radians(), g.lon_deg.to_radians() - self.lon0);
+        let (lat, dlon) = (g.lat_deg.to_radians(), g.lon_deg.to_radians() - self.lon0);
+        let (xi, eta) = if dlon.abs() <= small_arg::SIN_VERS_MAX {
+            let (s, c) = lat.sin_cos();
+            self.xi_eta_near(lat, s, c, dlon)
+        } else {
+            self.xi_eta_general(lat, dlon)
+        };
+        self.grid(xi, eta, g.h_m)
+    }
+
+    #[inline(always)]
+    fn grid(&self, xi: f64, eta: f64, h_m: f64) -> GridPoint {
         GridPoint {
             north_m: self.k0_a * (xi - self.origin_xi),
             east_m: self.k0_a * eta,
-            h_m: g.h_m,
+            h_m,
         }
     }
 
@@ -204,26 +179,41 @@ impl JprcsZone {
                 out: out.len(),
             });
         }
-        let mut rejected = 0usize;
-        let mut first = None;
-        for (i, (g, o)) in points.iter().zip(out.iter_mut()).enumerate() {
-            match g.check() {
-                Ok(()) => *o = self.forward_checked(*g),
-                Err(e) => {
-                    rejected += 1;
-                    first.get_or_insert((i, e));
-                    *o = GridPoint {
-                        north_m: f64::NAN,
-                        east_m: f64::NAN,
-                        h_m: f64::NAN,
-                    };
+        let mut rejects = Rejects::default();
+        let mut pc = points.chunks_exact(LANES);
+        let mut oc = out.chunks_exact_mut(LANES);
+        for (chunk, (p, o)) in (&mut pc).zip(&mut oc).enumerate() {
+            // The libm calls first, then the series for all lanes in one call-free loop: the
+            // lanes' dependency chains are independent, so they overlap (or vectorise)
+            // instead of each point waiting for the previous one's long chain.
+            let (mut lat, mut dlon) = ([0.0; LANES], [0.0; LANES]);
+            let (mut s, mut c) = ([0.0; LANES], [0.0; LANES]);
+            let mut near = true;
+            for (k, g) in p.iter().enumerate().take(LANES) {
+                lat[k] = g.lat_deg.to_radians();
+                dlon[k] = g.lon_deg.to_radians() - self.lon0;
+                near &= g.check().is_ok() && dlon[k].abs() <= small_arg::SIN_VERS_MAX;
+                (s[k], c[k]) = lat[k].sin_cos();
+            }
+            if near {
+                for (k, (g, o)) in p.iter().zip(o.iter_mut()).enumerate().take(LANES) {
+                    let (xi, eta) = self.xi_eta_near(lat[k], s[k], c[k], dlon[k]);
+                    *o = self.grid(xi, eta, g.h_m);
+                }
+            } else {
+                for (k, (g, o)) in p.iter().zip(o.iter_mut()).enumerate() {
+                    *o = rejects.project(self, chunk * LANES + k, g);
                 }
             }
         }
-        match first {
+        let done = points.len() - pc.remainder().len();
+        for (k, (g, o)) in pc.remainder().iter().zip(oc.into_remainder()).enumerate() {
+            *o = rejects.project(self, done + k, g);
+        }
+        match rejects.first {
             None => Ok(()),
             Some((index, error)) => Err(BatchError::Rejected {
-                rejected,
+                rejected: rejects.count,
                 index,
                 error,
             }),
@@ -262,6 +252,34 @@ impl JprcsZone {
     }
 }
 
+/// Points a batch step handles together; 8 keeps the lanes' arrays in registers and L1.
+const LANES: usize = 8;
+
+/// The rejected points of a batch: how many, and the first with its error.
+#[derive(Default)]
+struct Rejects {
+    count: usize,
+    first: Option<(usize, GeoError)>,
+}
+
+impl Rejects {
+    /// One point by the single-point path; an invalid one is counted and gives NaN.
+    fn project(&mut self, zone: &JprcsZone, index: usize, g: &Geodetic) -> GridPoint {
+        match g.check() {
+            Ok(()) => zone.forward_checked(*g),
+            Err(e) => {
+                self.count += 1;
+                self.first.get_or_insert((index, e));
+                GridPoint {
+                    north_m: f64::NAN,
+                    east_m: f64::NAN,
+                    h_m: f64::NAN,
+                }
+            }
+        }
+    }
+}
+
 /// (sinh x, cosh x) from one `exp_m1`, exact in relative terms near zero too.
 fn sinh_cosh(x: f64) -> (f64, f64) {
     let m = x.exp_m1();
@@ -274,7 +292,7 @@ fn sinh_cosh(x: f64) -> (f64, f64) {
 /// b_j = k_j + 2 cos(theta) b_(j+1) - b_(j+2), sum = b_1 sin(theta), costs one complex
 /// multiply a term instead of a sin/cosh pair.
 #[inline(always)]
-fn clenshaw_complex(k: &[f64; 6], s2: f64, c2: f64, sh2: f64, ch2: f64) -> (f64, f64) {
+pub(crate) fn clenshaw_complex(k: &[f64; 6], s2: f64, c2: f64, sh2: f64, ch2: f64) -> (f64, f64) {
     let (ar, ai) = (2.0 * c2 * ch2, -2.0 * s2 * sh2);
     let (mut b1r, mut b1i, mut b2r, mut b2i) = (0.0, 0.0, 0.0, 0.0);
     for &kj in k.iter().rev() {
@@ -320,10 +338,11 @@ mod tests {
         let mut worst = 0.0f64;
         for i in -180..=180 {
             let lat = (f64::from(i) * 0.5).to_radians();
+            let (s, c) = lat.sin_cos();
             for j in -100..=100 {
                 let dlon = small_arg::SIN_VERS_MAX * f64::from(j) / 100.0;
-                let (xf, ef) = z.xi_eta::<false>(lat, dlon);
-                let (xl, el) = z.xi_eta::<true>(lat, dlon);
+                let (xf, ef) = z.xi_eta_near(lat, s, c, dlon);
+                let (xl, el) = z.xi_eta_general(lat, dlon);
                 worst = worst.max((xf - xl).abs()).max((ef - el).abs());
             }
         }
@@ -332,14 +351,34 @@ mod tests {
     }
 
     #[test]
-    fn forward_is_continuous_across_the_branch_limit() {
+    fn batch_lanes_and_single_points_agree_near_and_far_from_the_meridian() {
         let z = JprcsZone::new(9).unwrap();
-        for lat in [-60.0f64, 0.0, 20.0, 36.0, 46.0, 89.9] {
-            let lat = lat.to_radians();
-            let below = z.xi_eta::<false>(lat, small_arg::SIN_VERS_MAX);
-            let above = z.xi_eta::<false>(lat, small_arg::SIN_VERS_MAX.next_up());
-            assert!((below.0 - above.0).abs() < 1e-15, "{below:?} {above:?}");
-            assert!((below.1 - above.1).abs() < 1e-15, "{below:?} {above:?}");
+        // 8-point chunks entirely near the meridian, chunks with far points, and a remainder.
+        let pts: Vec<Geodetic> = (0..53)
+            .map(|i| {
+                let far = if (16..24).contains(&i) || i == 35 {
+                    20.0
+                } else {
+                    0.0
+                };
+                Geodetic::new(
+                    30.0 + 0.3 * f64::from(i),
+                    139.0 + 0.05 * f64::from(i) + far,
+                    1.0,
+                )
+            })
+            .collect();
+        let mut out = vec![
+            GridPoint {
+                north_m: 0.0,
+                east_m: 0.0,
+                h_m: 0.0
+            };
+            pts.len()
+        ];
+        z.forward_many(&pts, &mut out).unwrap();
+        for (g, o) in pts.iter().zip(&out) {
+            assert_eq!(*o, z.forward(*g).unwrap(), "{g:?}");
         }
     }
 

@@ -39,30 +39,24 @@ pub(crate) fn atan_small(x: f64) -> f64 {
     x * horner(x * x, &C)
 }
 
-/// atanh x for |x| <= 0.1; the first omitted term is below 6e-19 relative.
+/// atanh x for |x| <= 0.1; the first omitted term is below 6e-19 relative. Estrin's
+/// scheme, since the projection's eta waits on it.
 #[inline(always)]
 pub(crate) fn atanh_small(x: f64) -> f64 {
-    const C: [f64; 9] = [
-        1.0,
-        1.0 / 3.0,
-        1.0 / 5.0,
-        1.0 / 7.0,
-        1.0 / 9.0,
-        1.0 / 11.0,
-        1.0 / 13.0,
-        1.0 / 15.0,
-        1.0 / 17.0,
-    ];
-    x * horner(x * x, &C)
+    let y = x * x;
+    let (y2, y4) = (y * y, y * y * y * y);
+    let lo = (1.0 + y / 3.0) + y2 * (1.0 / 5.0 + y / 7.0);
+    let hi = (1.0 / 9.0 + y / 11.0) + y2 * (1.0 / 13.0 + y / 15.0);
+    x * (lo + y4 * (hi + y4 / 17.0))
 }
 
 /// (sinh x, cosh x - 1) for |x| <= 0.01 (the GRS80 e atanh(e sin(lat)) is below 0.0068);
-/// omitted terms below 1e-20 relative.
+/// omitted terms below 3e-17 relative.
 #[inline(always)]
 pub(crate) fn sinh_coshm1_tiny(x: f64) -> (f64, f64) {
     let x2 = x * x;
-    let sinh = x * (1.0 + x2 / 6.0 * (1.0 + x2 / 20.0 * (1.0 + x2 / 42.0)));
-    let coshm1 = 0.5 * x2 * (1.0 + x2 / 12.0 * (1.0 + x2 / 30.0 * (1.0 + x2 / 56.0)));
+    let sinh = x * (1.0 + x2 * (1.0 / 6.0 + x2 / 120.0));
+    let coshm1 = 0.5 * x2 * (1.0 + x2 * (1.0 / 12.0 + x2 / 360.0));
     (sinh, coshm1)
 }
 
