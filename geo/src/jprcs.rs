@@ -228,15 +228,17 @@ impl JprcsZone {
         let xi = p.north_m / self.k0_a + self.origin_xi;
         let eta = p.east_m / self.k0_a;
         // Spherical (xi', eta') = zeta - sum beta_j sin(2 j zeta), one Clenshaw sum.
-        let (s2, c2) = (2.0 * xi).sin_cos();
+        let (sin_xi, cos_xi) = xi.sin_cos();
+        let (s2, c2) = (2.0 * sin_xi * cos_xi, (cos_xi - sin_xi) * (cos_xi + sin_xi));
         let (sh2, ch2) = sinh_cosh(2.0 * eta);
         let (dxi, deta) = clenshaw_complex(&self.beta, s2, c2, sh2, ch2);
-        let (xi1, eta1) = (xi - dxi, eta - deta);
-        let (sin_xi1, cos_xi1) = xi1.sin_cos();
+        let eta1 = eta - deta;
+        let (sin_xi1, cos_xi1) = turned_back(sin_xi, cos_xi, xi, dxi);
         let (sinh_eta1, cosh_eta1) = sinh_cosh(eta1);
         // Conformal latitude chi: sin(chi) = sin(xi') / cosh(eta'), and
-        // cosh^2 - sin^2 = cos^2 + sinh^2 gives cos(chi) without cancellation.
-        let h = cos_xi1.hypot(sinh_eta1);
+        // cosh^2 - sin^2 = cos^2 + sinh^2 gives cos(chi) without cancellation. (`hypot`'s
+        // overflow care is not needed: cosh(eta') itself would overflow first.)
+        let h = (cos_xi1 * cos_xi1 + sinh_eta1 * sinh_eta1).sqrt();
         let chi = sin_xi1.atan2(h);
         let d = cosh_eta1 * cosh_eta1;
         let (s2chi, c2chi) = (2.0 * sin_xi1 * h / d, (h * h - sin_xi1 * sin_xi1) / d);
@@ -277,6 +279,22 @@ impl Rejects {
                 }
             }
         }
+    }
+}
+
+/// (sin, cos) of xi - dxi from those of xi. Inside a zone dxi is below 0.001 rad, so a
+/// rotation by the small-angle series replaces a second sin/cos call.
+#[inline(always)]
+fn turned_back(sin_xi: f64, cos_xi: f64, xi: f64, dxi: f64) -> (f64, f64) {
+    if dxi.abs() <= small_arg::SIN_VERS_MAX {
+        let (sin_d, vers_d) = small_arg::sin_vers(dxi);
+        let cos_d = 1.0 - vers_d;
+        (
+            sin_xi * cos_d - cos_xi * sin_d,
+            cos_xi * cos_d + sin_xi * sin_d,
+        )
+    } else {
+        (xi - dxi).sin_cos()
     }
 }
 
@@ -398,6 +416,22 @@ mod tests {
                 (back.lat_deg - lat).abs() < 1e-9 && (back.lon_deg - lon).abs() < 1e-9,
                 "{g:?} -> {back:?}"
             );
+        }
+    }
+
+    #[test]
+    fn turning_xi_back_by_rotation_matches_sin_cos_on_both_sides_of_the_limit() {
+        for xi in [-1.5, -0.7, 0.0, 0.3, 0.62, 1.2, 1.57] {
+            let (s, c) = f64::sin_cos(xi);
+            for k in -110..=110 {
+                let dxi = small_arg::SIN_VERS_MAX * f64::from(k) / 100.0;
+                let (st, ct) = turned_back(s, c, xi, dxi);
+                let (sr, cr) = (xi - dxi).sin_cos();
+                assert!(
+                    (st - sr).abs() < 1e-15 && (ct - cr).abs() < 1e-15,
+                    "{xi} {dxi}"
+                );
+            }
         }
     }
 
