@@ -3,7 +3,10 @@
 //! the method the GSI publishes (Kawase 2011). No crate does this without PROJ's C library,
 //! and the series is short; it is checked against PROJ's answers for all 19 zones.
 
-use super::{GeoError, Geodetic, GridPoint};
+mod batch;
+mod kernel;
+
+use super::{GeoError, Geodetic, GridPoint, small_arg};
 
 /// GRS80 semi-major axis, metres.
 const A_GRS80: f64 = 6_378_137.0;
@@ -35,6 +38,19 @@ const ORIGINS_DEG: [(f64, f64); 19] = [
     (26.0, 154.0),
 ];
 
+/// The coefficients of e atanh(e s) as a series in s (see `JprcsZone::conformal`); the
+/// first omitted one, e^16 / 15, is below 3e-19.
+fn conformal_coefficients(e: f64) -> [f64; 7] {
+    let e2 = e * e;
+    let mut c = [0.0; 7];
+    let mut power = e2;
+    for (k, ck) in c.iter_mut().enumerate() {
+        *ck = power / (2 * k + 1) as f64;
+        power *= e2;
+    }
+    c
+}
+
 /// One zone of the JPRCS, with the series coefficients precomputed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct JprcsZone {
@@ -48,8 +64,9 @@ pub struct JprcsZone {
     alpha: [f64; 6],
     beta: [f64; 6],
     delta: [f64; 6],
-    /// 2 sqrt(n) / (1 + n): the first eccentricity.
-    e: f64,
+    /// e^(2k+2) / (2k+1), k = 0..7 (e the first eccentricity): e atanh(e s) = s P(s^2),
+    /// the shift from the isometric latitude of the sphere to the ellipsoid's.
+    conformal: [f64; 7],
 }
 
 impl JprcsZone {
@@ -105,9 +122,10 @@ impl JprcsZone {
             alpha,
             beta,
             delta,
-            e: 2.0 * n.sqrt() / (1.0 + n),
+            conformal: conformal_coefficients(2.0 * n.sqrt() / (1.0 + n)),
         };
-        z.origin_xi = z.forward_xi_eta(z.lat0, 0.0).0;
+        let (s0, c0) = z.lat0.sin_cos();
+        z.origin_xi = z.xi_eta_near(z.lat0, s0, c0, 0.0).0;
         Ok(z)
     }
 
@@ -120,50 +138,32 @@ impl JprcsZone {
         6668 + u32::from(self.zone)
     }
 
-    /// Ellipsoidal (xi, eta) on the Transverse Mercator of the series, for a latitude and a
-    /// longitude difference from the central meridian, both in radians.
-    ///
-    /// Written for speed (the map projects every point of every frame): the conformal
-    /// latitude takes one `powf` instead of two `atanh` and a `sinh`, the double-angle
-    /// functions of xi' and eta' come from algebra instead of `sin`/`cosh` calls, and the six
-    /// series terms are summed by Clenshaw's recurrence on the complex angle 2(xi' + i eta').
-    fn forward_xi_eta(&self, lat: f64, dlon: f64) -> (f64, f64) {
-        let e = self.e;
-        let s = lat.sin();
-        let (sin_l, cos_l) = dlon.sin_cos();
-        // q = exp(atanh(s) - e atanh(e s)); t = sinh(ln q) is tan of the conformal latitude.
-        let q = ((1.0 + s) / (1.0 - s)).sqrt() * ((1.0 - e * s) / (1.0 + e * s)).powf(e / 2.0);
-        let t = 0.5 * (q - 1.0 / q);
-        let xi1 = t.atan2(cos_l);
-        let u = sin_l / (1.0 + t * t).sqrt();
-        // r = exp(2 eta'), since eta' = atanh(u).
-        let r = (1.0 + u) / (1.0 - u);
-        let eta1 = 0.5 * r.ln();
-        let rho2 = t * t + cos_l * cos_l;
-        let (s2, c2) = (2.0 * t * cos_l / rho2, (cos_l * cos_l - t * t) / rho2);
-        let (sh2, ch2) = (0.5 * (r - 1.0 / r), 0.5 * (r + 1.0 / r));
-        // Clenshaw: sum_j alpha_j sin(j theta) = b1 sin(theta), theta = 2 zeta' (complex).
-        let (ar, ai) = (2.0 * c2 * ch2, -2.0 * s2 * sh2);
-        let (mut b1r, mut b1i, mut b2r, mut b2i) = (0.0, 0.0, 0.0, 0.0);
-        for a in self.alpha.iter().rev() {
-            let b0r = ar * b1r - ai * b1i - b2r + a;
-            let b0i = ar * b1i + ai * b1r - b2i;
-            (b2r, b2i, b1r, b1i) = (b1r, b1i, b0r, b0i);
-        }
-        let (sr, si) = (s2 * ch2, c2 * sh2);
-        (xi1 + sr * b1r - si * b1i, eta1 + sr * b1i + si * b1r)
-    }
-
-    /// Geodetic JGD2011 to grid (northing X, easting Y); height passes through.
+    /// Geodetic JGD2011 to grid (northing X, easting Y); height passes through. For many
+    /// points [`forward_many`](Self::forward_many) is about twice as fast.
     pub fn forward(&self, g: Geodetic) -> Result<GridPoint, GeoError> {
         g.check()?;
-        let (xi, eta) =
-            self.forward_xi_eta(g.lat_deg.to_radians(), g.lon_deg.to_radians() - self.lon0);
-        Ok(GridPoint {
+        Ok(self.forward_checked(g))
+    }
+
+    #[inline(always)]
+    fn forward_checked(&self, g: Geodetic) -> GridPoint {
+        let (lat, dlon) = (g.lat_deg.to_radians(), g.lon_deg.to_radians() - self.lon0);
+        let (xi, eta) = if dlon.abs() <= small_arg::SIN_VERS_MAX {
+            let (s, c) = lat.sin_cos();
+            self.xi_eta_near(lat, s, c, dlon)
+        } else {
+            self.xi_eta_general(lat, dlon)
+        };
+        self.grid(xi, eta, g.h_m)
+    }
+
+    #[inline(always)]
+    fn grid(&self, xi: f64, eta: f64, h_m: f64) -> GridPoint {
+        GridPoint {
             north_m: self.k0_a * (xi - self.origin_xi),
             east_m: self.k0_a * eta,
-            h_m: g.h_m,
-        })
+            h_m,
+        }
     }
 
     /// Grid (northing X, easting Y) back to geodetic JGD2011.
@@ -173,18 +173,23 @@ impl JprcsZone {
         }
         let xi = p.north_m / self.k0_a + self.origin_xi;
         let eta = p.east_m / self.k0_a;
-        let (mut xi1, mut eta1) = (xi, eta);
-        for (j, b) in self.beta.iter().enumerate() {
-            let k = 2.0 * (j as f64 + 1.0);
-            xi1 -= b * (k * xi).sin() * (k * eta).cosh();
-            eta1 -= b * (k * xi).cos() * (k * eta).sinh();
-        }
-        let chi = (xi1.sin() / eta1.cosh()).asin();
-        let mut lat = chi;
-        for (j, d) in self.delta.iter().enumerate() {
-            lat += d * (2.0 * (j as f64 + 1.0) * chi).sin();
-        }
-        let lon = self.lon0 + eta1.sinh().atan2(xi1.cos());
+        // Spherical (xi', eta') = zeta - sum beta_j sin(2 j zeta), one Clenshaw sum.
+        let (sin_xi, cos_xi) = xi.sin_cos();
+        let (s2, c2) = (2.0 * sin_xi * cos_xi, (cos_xi - sin_xi) * (cos_xi + sin_xi));
+        let (sh2, ch2) = sinh_cosh(2.0 * eta);
+        let (dxi, deta) = clenshaw_complex(&self.beta, s2, c2, sh2, ch2);
+        let eta1 = eta - deta;
+        let (sin_xi1, cos_xi1) = turned_back(sin_xi, cos_xi, xi, dxi);
+        let (sinh_eta1, cosh_eta1) = sinh_cosh(eta1);
+        // Conformal latitude chi: sin(chi) = sin(xi') / cosh(eta'), and
+        // cosh^2 - sin^2 = cos^2 + sinh^2 gives cos(chi) without cancellation. (`hypot`'s
+        // overflow care is not needed: cosh(eta') itself would overflow first.)
+        let h = (cos_xi1 * cos_xi1 + sinh_eta1 * sinh_eta1).sqrt();
+        let chi = sin_xi1.atan2(h);
+        let d = cosh_eta1 * cosh_eta1;
+        let (s2chi, c2chi) = (2.0 * sin_xi1 * h / d, (h * h - sin_xi1 * sin_xi1) / d);
+        let lat = chi + clenshaw_real(&self.delta, s2chi, c2chi);
+        let lon = self.lon0 + sinh_eta1.atan2(cos_xi1);
         let g = Geodetic {
             lat_deg: lat.to_degrees(),
             lon_deg: lon.to_degrees(),
@@ -193,6 +198,56 @@ impl JprcsZone {
         g.check()?;
         Ok(g)
     }
+}
+
+/// (sin, cos) of xi - dxi from those of xi. Inside a zone dxi is below 0.001 rad, so a
+/// rotation by the small-angle series replaces a second sin/cos call.
+#[inline(always)]
+fn turned_back(sin_xi: f64, cos_xi: f64, xi: f64, dxi: f64) -> (f64, f64) {
+    if dxi.abs() <= small_arg::SIN_VERS_MAX {
+        let (sin_d, vers_d) = small_arg::sin_vers(dxi);
+        let cos_d = 1.0 - vers_d;
+        (
+            sin_xi * cos_d - cos_xi * sin_d,
+            cos_xi * cos_d + sin_xi * sin_d,
+        )
+    } else {
+        (xi - dxi).sin_cos()
+    }
+}
+
+/// (sinh x, cosh x) from one `exp_m1`, exact in relative terms near zero too.
+fn sinh_cosh(x: f64) -> (f64, f64) {
+    let m = x.exp_m1();
+    let half = 0.5 * m / (m + 1.0);
+    (half * (m + 2.0), 1.0 + half * m)
+}
+
+/// sum_j k_j sin(j theta) for the complex theta = a + i b, given sin a, cos a, sinh b,
+/// cosh b; returns (real, imaginary). Clenshaw's recurrence
+/// b_j = k_j + 2 cos(theta) b_(j+1) - b_(j+2), sum = b_1 sin(theta), costs one complex
+/// multiply a term instead of a sin/cosh pair.
+#[inline(always)]
+pub(crate) fn clenshaw_complex(k: &[f64; 6], s2: f64, c2: f64, sh2: f64, ch2: f64) -> (f64, f64) {
+    let (ar, ai) = (2.0 * c2 * ch2, -2.0 * s2 * sh2);
+    let (mut b1r, mut b1i, mut b2r, mut b2i) = (0.0, 0.0, 0.0, 0.0);
+    for &kj in k.iter().rev() {
+        let b0r = ar * b1r - ai * b1i - b2r + kj;
+        let b0i = ar * b1i + ai * b1r - b2i;
+        (b2r, b2i, b1r, b1i) = (b1r, b1i, b0r, b0i);
+    }
+    let (sr, si) = (s2 * ch2, c2 * sh2);
+    (sr * b1r - si * b1i, sr * b1i + si * b1r)
+}
+
+/// sum_j k_j sin(j theta) for a real theta given by its sin and cos.
+fn clenshaw_real(k: &[f64; 6], s: f64, c: f64) -> f64 {
+    let a = 2.0 * c;
+    let (mut b1, mut b2) = (0.0, 0.0);
+    for &kj in k.iter().rev() {
+        (b2, b1) = (b1, a * b1 - b2 + kj);
+    }
+    b1 * s
 }
 
 #[cfg(test)]
@@ -210,6 +265,59 @@ mod tests {
                 "zone {zone}: {p:?}"
             );
             assert_eq!(p.h_m, 12.5);
+        }
+    }
+
+    #[test]
+    fn near_meridian_series_agree_with_the_libm_branch() {
+        let z = JprcsZone::new(9).unwrap();
+        let mut worst = 0.0f64;
+        for i in -180..=180 {
+            let lat = (f64::from(i) * 0.5).to_radians();
+            let (s, c) = lat.sin_cos();
+            for j in -100..=100 {
+                let dlon = small_arg::SIN_VERS_MAX * f64::from(j) / 100.0;
+                let (xf, ef) = z.xi_eta_near(lat, s, c, dlon);
+                let (xl, el) = z.xi_eta_general(lat, dlon);
+                worst = worst.max((xf - xl).abs()).max((ef - el).abs());
+            }
+        }
+        // 1e-15 rad of xi or eta is 6 nm on the grid.
+        assert!(worst < 1e-15, "{worst:e}");
+    }
+
+    #[test]
+    fn inverse_undoes_forward_far_from_the_meridian_too() {
+        let z = JprcsZone::new(9).unwrap();
+        for (lat, lon) in [
+            (36.0, 139.8),
+            (-45.0, 150.0),
+            (89.0, 170.0),
+            (0.0, 120.0),
+            (30.0, 129.0),
+        ] {
+            let g = Geodetic::new(lat, lon, 5.0);
+            let back = z.inverse(z.forward(g).unwrap()).unwrap();
+            assert!(
+                (back.lat_deg - lat).abs() < 1e-9 && (back.lon_deg - lon).abs() < 1e-9,
+                "{g:?} -> {back:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn turning_xi_back_by_rotation_matches_sin_cos_on_both_sides_of_the_limit() {
+        for xi in [-1.5, -0.7, 0.0, 0.3, 0.62, 1.2, 1.57] {
+            let (s, c) = f64::sin_cos(xi);
+            for k in -110..=110 {
+                let dxi = small_arg::SIN_VERS_MAX * f64::from(k) / 100.0;
+                let (st, ct) = turned_back(s, c, xi, dxi);
+                let (sr, cr) = (xi - dxi).sin_cos();
+                assert!(
+                    (st - sr).abs() < 1e-15 && (ct - cr).abs() < 1e-15,
+                    "{xi} {dxi}"
+                );
+            }
         }
     }
 
