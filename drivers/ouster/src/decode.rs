@@ -6,6 +6,9 @@ use crate::format::{Field, PacketFormat, PixelLayout, pixel_layout};
 use crate::frame::LidarFrame;
 use crate::metadata::LidarProfile;
 
+#[cfg(target_arch = "x86_64")]
+mod sse2;
+
 /// Writes the pixel fields and per-column time/validity of `pkt` into `frame`.
 /// `pkt` has been size-checked against `fmt` and `mids` validated against the frame width.
 pub(crate) fn write_packet(pkt: &[u8], fmt: &PacketFormat, mids: &[usize], frame: &mut LidarFrame) {
@@ -20,7 +23,7 @@ pub(crate) fn write_packet(pkt: &[u8], fmt: &PacketFormat, mids: &[usize], frame
             *valid = cl.status.read(pkt, base) & 1 == 1;
         }
     }
-    if !fused(pkt, fmt, mids, frame, true) {
+    if !fused(pkt, fmt, mids, frame, Kernel::Vector) {
         per_pixel(pkt, fmt, mids, frame);
     }
 }
@@ -196,13 +199,13 @@ const BLOCK: usize = 16;
 /// line of range), each value read from the packet and stored once, with no staging copy.
 /// Writing column by column instead strides a whole image row per pixel. Returns false,
 /// writing nothing, when the columns are not consecutive or the table has a field the
-/// one-load form cannot read. `specialise` false skips the compile-time tables (tests).
+/// one-load form cannot read. `kernel` picks the fastest form allowed (tests compare them).
 fn fused(
     pkt: &[u8],
     fmt: &PacketFormat,
     mids: &[usize],
     frame: &mut LidarFrame,
-    specialise: bool,
+    kernel: Kernel,
 ) -> bool {
     let (h, ps, w) = (fmt.pixels_per_column, fmt.pixel_size, fmt.columns_per_frame);
     let n = mids.len();
@@ -239,7 +242,7 @@ fn fused(
     if !sizes_ok || n != fmt.columns_per_packet {
         return false;
     }
-    let out = Out {
+    let mut out = Out {
         m0,
         has_signal2,
         frame,
@@ -250,7 +253,13 @@ fn fused(
         ($d:ident, $dual:literal, $legacy:literal, $ps:literal) => {{
             macro_rules! with_col {
                 ($col:expr) => {
-                    rows::<$dual, BLOCK, { $col }, _>(
+                    vector_rows::<$dual, { $col }>(
+                        pkt,
+                        fmt,
+                        const { vector_lanes($d) },
+                        kernel,
+                        &mut out,
+                    ) || rows::<$dual, BLOCK, { $col }, _>(
                         pkt,
                         fmt,
                         &Const::<
@@ -262,7 +271,7 @@ fn fused(
                             { $d[5] },
                             { $d[6] },
                         >,
-                        out,
+                        out.reborrow(),
                     )
                 };
             }
@@ -275,7 +284,11 @@ fn fused(
             }
         }};
     }
-    let layout = if specialise { packed(p) } else { [u32::MAX; 7] };
+    let layout = if kernel == Kernel::Runtime {
+        [u32::MAX; 7]
+    } else {
+        packed(p)
+    };
     match (ps, n, layout) {
         (12, BLOCK, LEGACY) => constant!(LEGACY, false, true, 12),
         (12, BLOCK, RNG19) => constant!(RNG19, false, false, 12),
@@ -294,11 +307,70 @@ fn fused(
     }
 }
 
+/// Which forms of the kernel `fused` may use.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Kernel {
+    /// SIMD where the target has it, else compile-time tables.
+    Vector,
+    /// Scalar with compile-time tables for the known layouts (what `Vector` falls back to;
+    /// only the tests ask for it directly).
+    #[cfg_attr(not(test), allow(dead_code))]
+    Const,
+    /// Scalar with the table's values read at run time.
+    Runtime,
+}
+
 /// Where `rows` writes: the frame, from column `m0`.
 struct Out<'a> {
     m0: usize,
     has_signal2: bool,
     frame: &'a mut LidarFrame,
+}
+
+impl Out<'_> {
+    fn reborrow(&mut self) -> Out<'_> {
+        Out {
+            m0: self.m0,
+            has_signal2: self.has_signal2,
+            frame: self.frame,
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+type Lanes = Option<[sse2::Lane; 7]>;
+#[cfg(not(target_arch = "x86_64"))]
+type Lanes = ();
+
+/// The vector kernel's form of a packed table (computed at compile time).
+const fn vector_lanes(d: [u32; 7]) -> Lanes {
+    #[cfg(target_arch = "x86_64")]
+    return sse2::lanes(d);
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = d;
+    }
+}
+
+/// The SIMD kernel where the target has one and `kernel` allows it; false (nothing written)
+/// otherwise, and the scalar kernel runs.
+#[inline(always)]
+fn vector_rows<const DUAL: bool, const COL: usize>(
+    pkt: &[u8],
+    fmt: &PacketFormat,
+    lanes: Lanes,
+    kernel: Kernel,
+    out: &mut Out<'_>,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if kernel == Kernel::Vector
+        && let Some(lanes) = lanes
+    {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
+        return unsafe { sse2::rows::<DUAL, COL>(pkt, fmt, &lanes, out.reborrow()) };
+    }
+    let _ = (pkt, fmt, lanes, kernel, out);
+    false
 }
 
 /// Bytes of one column: header, `h` pixels, LEGACY status word (as `PacketFormat::new`).
@@ -538,11 +610,42 @@ mod tests {
                 let mut a = LidarFrame::new(&fmt);
                 let mut b = LidarFrame::new(&fmt);
                 let mut c = LidarFrame::new(&fmt);
-                assert!(fused(&pkt, &fmt, &mids, &mut a, true));
-                assert!(fused(&pkt, &fmt, &mids, &mut b, false));
+                let mut d = LidarFrame::new(&fmt);
+                assert!(fused(&pkt, &fmt, &mids, &mut a, Kernel::Vector));
+                assert!(fused(&pkt, &fmt, &mids, &mut b, Kernel::Runtime));
+                assert!(fused(&pkt, &fmt, &mids, &mut d, Kernel::Const));
                 per_pixel(&pkt, &fmt, &mids, &mut c);
                 assert_eq!(a, b, "{profile:?} h {h}");
                 assert_eq!(a, c, "{profile:?} h {h}");
+                assert_eq!(a, d, "{profile:?} h {h}");
+                #[cfg(target_arch = "x86_64")]
+                {
+                    // The vector kernel itself (not a fallback) ran and agrees, and it declines
+                    // a buffer whose last pixel has fewer than 16 bytes after its start.
+                    let lanes = sse2::lanes(packed(&fmt.pixel)).expect("vector form");
+                    let last = fmt.pixel_offset(15, h - 1);
+                    let mut e = LidarFrame::new(&fmt);
+                    for (buf, ok) in [(&pkt[..last + 15], false), (&pkt[..], true)] {
+                        let out = Out {
+                            m0: 32,
+                            has_signal2: fmt.pixel.signal2.is_some(),
+                            frame: &mut e,
+                        };
+                        // SAFETY: x86-64 always has SSE2.
+                        let ran = unsafe {
+                            if fmt.pixel.range2.is_some() {
+                                sse2::rows::<true, 0>(buf, &fmt, &lanes, out)
+                            } else {
+                                sse2::rows::<false, 0>(buf, &fmt, &lanes, out)
+                            }
+                        };
+                        assert_eq!(ran, ok, "{profile:?} h {h}");
+                        if !ok {
+                            assert_eq!(e, LidarFrame::new(&fmt), "wrote nothing");
+                        }
+                    }
+                    assert_eq!(e, c, "{profile:?} h {h}");
+                }
                 assert!(a.range_mm.iter().any(|&r| r != 0));
                 assert!(a.near_ir.iter().any(|&r| r != 0));
             }
