@@ -1,6 +1,11 @@
 //! `LidarFrame`: one revolution as the assembler hands it out: staggered, structure of arrays,
 //! row-major (index = row * width + col, col = measurement_id), with per-column time and
-//! validity and the completeness figures a consumer needs to judge it.
+//! validity and the completeness figures a consumer needs to judge it. Pixel channels are
+//! cache-line aligned `ChannelBuf`s (read them as slices).
+
+mod channel;
+
+pub use channel::{CHANNEL_ALIGN, ChannelBuf, ChannelValue};
 
 use crate::format::PacketFormat;
 
@@ -14,17 +19,17 @@ pub struct LidarFrame {
     pub width: usize,
     pub height: usize,
     /// Range in mm, 0 = no return or column not received.
-    pub range_mm: Vec<u32>,
+    pub range_mm: ChannelBuf<u32>,
     /// Second return; empty for single-return profiles.
-    pub range2_mm: Vec<u32>,
+    pub range2_mm: ChannelBuf<u32>,
     /// Zero for profiles without a signal channel (RNG15 low data rate).
-    pub signal: Vec<u16>,
+    pub signal: ChannelBuf<u16>,
     /// Second return; empty for profiles without one.
-    pub signal2: Vec<u16>,
-    pub reflectivity: Vec<u16>,
+    pub signal2: ChannelBuf<u16>,
+    pub reflectivity: ChannelBuf<u16>,
     /// Second return; empty for single-return profiles.
-    pub reflectivity2: Vec<u16>,
-    pub near_ir: Vec<u16>,
+    pub reflectivity2: ChannelBuf<u16>,
+    pub near_ir: ChannelBuf<u16>,
     /// Per column (len width), sensor clock ns; 0 where not received.
     pub column_timestamp: Vec<u64>,
     /// Per column: received with status bit 0 set.
@@ -49,21 +54,21 @@ impl LidarFrame {
         let (w, h) = (fmt.columns_per_frame, fmt.pixels_per_column);
         let n = w * h;
         let p = &fmt.pixel;
-        let opt_u32 = |present: bool| if present { vec![0u32; n] } else { Vec::new() };
-        let opt_u16 = |present: bool| if present { vec![0u16; n] } else { Vec::new() };
+        let opt_u32 = |present: bool| ChannelBuf::<u32>::zeroed(if present { n } else { 0 });
+        let opt_u16 = |present: bool| ChannelBuf::<u16>::zeroed(if present { n } else { 0 });
         LidarFrame {
             frame_id: 0,
             init_id: 0,
             prod_sn: 0,
             width: w,
             height: h,
-            range_mm: vec![0; n],
+            range_mm: ChannelBuf::zeroed(n),
             range2_mm: opt_u32(p.range2.is_some()),
-            signal: vec![0; n],
+            signal: ChannelBuf::zeroed(n),
             signal2: opt_u16(p.signal2.is_some()),
-            reflectivity: vec![0; n],
+            reflectivity: ChannelBuf::zeroed(n),
             reflectivity2: opt_u16(p.reflectivity2.is_some()),
-            near_ir: vec![0; n],
+            near_ir: ChannelBuf::zeroed(n),
             column_timestamp: vec![0; w],
             column_valid: vec![false; w],
             packets_received: 0,

@@ -57,7 +57,7 @@ pub use assembler::{AssemblerStats, FrameAssembler};
 pub use destagger::{destagger, stagger};
 pub use error::{EmitError, FormatError, PacketError};
 pub use format::{ColumnLayout, Field, Footer, HeaderLayout, PacketFormat, PixelLayout};
-pub use frame::LidarFrame;
+pub use frame::{ChannelBuf, LidarFrame};
 pub use imu::{ImuFormat, ImuPacket, ImuSample};
 pub use metadata::{
     DataFormat, HeaderType, ImuProfile, LidarMode, LidarProfile, MetadataError, SensorInfo,

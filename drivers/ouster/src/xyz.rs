@@ -153,18 +153,31 @@ impl XyzLut {
             .enumerate();
         for (u, (((rr, xr), yr), zr)) in rows_iter {
             let (pc, ps, pz) = (self.row_c[u], self.row_s[u], self.row_z[u]);
-            compute_row(
-                rr,
-                [xr, yr, zr],
-                (&self.col_cos[..w], &self.col_sin[..w]),
-                [
-                    &self.col_off[0][..w],
-                    &self.col_off[1][..w],
-                    &self.col_off[2][..w],
-                ],
-                (pc, ps, pz),
-                n_m,
-            );
+            // The first few points go separately so the vector stores of the rest start on
+            // a 32-byte boundary of `x` (a `Vec` from malloc starts 16 bytes into a line, so
+            // otherwise every other store straddles two lines). Each point is computed on its
+            // own, so the split does not change a bit.
+            let head = (xr.as_ptr() as usize).wrapping_neg() % 32 / size_of::<f32>();
+            let head = head.min(w);
+            let (r0, r1) = rr.split_at(head);
+            let (x0, x1) = xr.split_at_mut(head);
+            let (y0, y1) = yr.split_at_mut(head);
+            let (z0, z1) = zr.split_at_mut(head);
+            for (from, r, [xo, yo, zo]) in [(0, r0, [x0, y0, z0]), (head, r1, [x1, y1, z1])] {
+                let cols = from..w;
+                compute_row(
+                    r,
+                    [xo, yo, zo],
+                    (&self.col_cos[cols.clone()], &self.col_sin[cols.clone()]),
+                    [
+                        &self.col_off[0][cols.clone()],
+                        &self.col_off[1][cols.clone()],
+                        &self.col_off[2][cols],
+                    ],
+                    (pc, ps, pz),
+                    n_m,
+                );
+            }
         }
     }
 }
@@ -235,5 +248,20 @@ mod tests {
             assert_eq!(bits(p), bits(q));
         }
         assert!(a[0].iter().any(|v| !v.is_nan()) && a[0][0].is_nan());
+
+        // Wherever the output buffers start (so wherever each row is split for aligned
+        // stores), the points are the same bits.
+        let mut store = [vec![0f32; n + 8], vec![0f32; n + 8], vec![0f32; n + 8]];
+        for k in 0..8 {
+            let [sx, sy, sz] = &mut store;
+            let (sx, sy, sz) = (&mut sx[k..k + n], &mut sy[k..k + n], &mut sz[k..k + n]);
+            lut.compute(&range, sx, sy, sz);
+            for (p, q) in [&*sx, &*sy, &*sz].into_iter().zip(&a) {
+                assert!(
+                    p.iter().zip(q).all(|(u, v)| u.to_bits() == v.to_bits()),
+                    "{k}"
+                );
+            }
+        }
     }
 }
