@@ -1,12 +1,13 @@
 //! SSE2 form of the row kernel (x86-64 only; SSE2 is part of its baseline, so no run-time
 //! detection): four pixels of one row, from four columns, are loaded as 16 bytes each and
 //! transposed 4 x 4, so one vector holds the same 32-bit word of four columns; every field is
-//! then shifted and masked out for four columns at once and each run is 16-byte stores.
+//! then shifted and masked out for four columns at once and each run is 16-byte stores. The
+//! frame lines the next packet will write are prefetched, as no hardware prefetcher does.
 
 use core::arch::x86_64::{
-    __m128i, _mm_and_si128, _mm_cvtsi32_si128, _mm_loadu_si128, _mm_packs_epi32, _mm_set1_epi32,
-    _mm_setzero_si128, _mm_sll_epi32, _mm_slli_epi32, _mm_srai_epi32, _mm_srl_epi32,
-    _mm_storeu_si128, _mm_unpackhi_epi32, _mm_unpackhi_epi64, _mm_unpacklo_epi32,
+    __m128i, _MM_HINT_T1, _mm_and_si128, _mm_cvtsi32_si128, _mm_loadu_si128, _mm_packs_epi32,
+    _mm_prefetch, _mm_set1_epi32, _mm_setzero_si128, _mm_sll_epi32, _mm_slli_epi32, _mm_srai_epi32,
+    _mm_srl_epi32, _mm_storeu_si128, _mm_unpackhi_epi32, _mm_unpackhi_epi64, _mm_unpacklo_epi32,
     _mm_unpacklo_epi64,
 };
 
@@ -15,6 +16,11 @@ use crate::format::PacketFormat;
 
 /// Bytes loaded per pixel: a field may sit anywhere in the first 16.
 const LOAD: usize = 16;
+
+/// Into L2: a packet's prefetches are 32 KB, most of L1.
+const HINT: i32 = _MM_HINT_T1;
+/// How far ahead in the row the frame lines are prefetched: the next packet's run.
+const AHEAD: usize = BLOCK;
 
 /// A field as the vector kernel extracts it from its pixel's 32-bit words:
 /// `((word >> shift) & mask) << up`. An absent field has mask 0 and reads as 0.
@@ -109,6 +115,21 @@ pub(super) unsafe fn rows<const DUAL: bool, const COL: usize>(
             *w = transpose(px[4 * g], px[4 * g + 1], px[4 * g + 2], px[4 * g + 3]);
         }
         let at = row * w + m0;
+        if m0 + AHEAD + BLOCK <= w {
+            // The next packet's runs of this row: the next line of range, the other half (or
+            // the next line) of the 16-bit channels. Nothing prefetches them otherwise (the
+            // hardware prefetchers do not follow 512 streams a page apart), so each would be
+            // a demand miss to L3 by the time that packet comes.
+            prefetch(f.range_mm.as_ptr().wrapping_add(at + AHEAD));
+            prefetch(f.signal.as_ptr().wrapping_add(at + AHEAD));
+            prefetch(f.reflectivity.as_ptr().wrapping_add(at + AHEAD));
+            prefetch(f.near_ir.as_ptr().wrapping_add(at + AHEAD));
+            if DUAL {
+                prefetch(f.range2_mm.as_ptr().wrapping_add(at + AHEAD));
+                prefetch(f.reflectivity2.as_ptr().wrapping_add(at + AHEAD));
+                prefetch(f.signal2.as_ptr().wrapping_add(at + AHEAD));
+            }
+        }
         store32(&mut f.range_mm, at, &words, lanes[RANGE]);
         store16(&mut f.reflectivity, at, &words, lanes[REFL]);
         store16(&mut f.near_ir, at, &words, lanes[NIR]);
@@ -122,6 +143,13 @@ pub(super) unsafe fn rows<const DUAL: bool, const COL: usize>(
         }
     }
     true
+}
+
+/// A hint to bring the line at `p` into the caches; never faults, whatever `p` is.
+#[target_feature(enable = "sse2")]
+#[inline]
+fn prefetch<T>(p: *const T) {
+    _mm_prefetch::<HINT>(p.cast());
 }
 
 /// Rows of 32-bit words of pixels a, b, c, d -> word k of the four pixels, for each k.
