@@ -1,6 +1,7 @@
 //! The hot path: one validated lidar packet's columns straight into a `LidarFrame`'s
 //! row-major arrays through the `PacketFormat` table. Known profiles and beam counts get the
-//! table's values as compile-time constants of the same kernel.
+//! table's values as compile-time constants of the same kernel; on x86-64 its SSE2 form
+//! (`sse2`) runs and the scalar forms are the fallback and the tests' reference.
 
 use crate::format::{Field, PacketFormat, PixelLayout, pixel_layout};
 use crate::frame::LidarFrame;
