@@ -1,12 +1,15 @@
 //! The hot path: one validated lidar packet's columns straight into a `LidarFrame`'s
 //! row-major arrays through the `PacketFormat` table. Known profiles and beam counts get the
 //! table's values as compile-time constants of the same kernel; on x86-64 its SSE2 form
-//! (`sse2`) runs and the scalar forms are the fallback and the tests' reference.
+//! (`sse2`, or `avx2` where the CPU has it) runs and the scalar forms are the fallback
+//! and the tests' reference.
 
 use crate::format::{Field, PacketFormat, PixelLayout, pixel_layout};
 use crate::frame::LidarFrame;
 use crate::metadata::LidarProfile;
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod sse2;
 
@@ -311,7 +314,8 @@ fn fused(
 /// Which forms of the kernel `fused` may use.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 enum Kernel {
-    /// SIMD where the target has it, else compile-time tables.
+    /// SIMD where the target has it (AVX2 if detected at run time, else SSE2), else
+    /// compile-time tables.
     Vector,
     /// Scalar with compile-time tables for the known layouts (what `Vector` falls back to;
     /// only the tests ask for it directly).
@@ -367,6 +371,10 @@ fn vector_rows<const DUAL: bool, const COL: usize>(
     if kernel == Kernel::Vector
         && let Some(lanes) = lanes
     {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { avx2::rows::<DUAL, COL>(pkt, fmt, &lanes, out.reborrow()) };
+        }
         // SAFETY: SSE2 is part of the x86-64 baseline.
         return unsafe { sse2::rows::<DUAL, COL>(pkt, fmt, &lanes, out.reborrow()) };
     }
@@ -621,31 +629,38 @@ mod tests {
                 assert_eq!(a, d, "{profile:?} h {h}");
                 #[cfg(target_arch = "x86_64")]
                 {
-                    // The vector kernel itself (not a fallback) ran and agrees, and it declines
+                    // The vector kernels themselves (not a fallback) ran and agree, and they decline
                     // a buffer whose last pixel has fewer than 16 bytes after its start.
                     let lanes = sse2::lanes(packed(&fmt.pixel)).expect("vector form");
                     let last = fmt.pixel_offset(15, h - 1);
-                    let mut e = LidarFrame::new(&fmt);
-                    for (buf, ok) in [(&pkt[..last + 15], false), (&pkt[..], true)] {
-                        let out = Out {
-                            m0: 32,
-                            has_signal2: fmt.pixel.signal2.is_some(),
-                            frame: &mut e,
-                        };
-                        // SAFETY: x86-64 always has SSE2.
-                        let ran = unsafe {
-                            if fmt.pixel.range2.is_some() {
-                                sse2::rows::<true, 0>(buf, &fmt, &lanes, out)
-                            } else {
-                                sse2::rows::<false, 0>(buf, &fmt, &lanes, out)
+                    let avx2 = std::arch::is_x86_feature_detected!("avx2");
+                    for wide in [false, true].into_iter().filter(|&w| !w || avx2) {
+                        let mut e = LidarFrame::new(&fmt);
+                        for (buf, ok) in [(&pkt[..last + 15], false), (&pkt[..], true)] {
+                            let out = Out {
+                                m0: 32,
+                                has_signal2: fmt.pixel.signal2.is_some(),
+                                frame: &mut e,
+                            };
+                            let dual = fmt.pixel.range2.is_some();
+                            // SAFETY: x86-64 always has SSE2; AVX2 only when detected.
+                            let ran = unsafe {
+                                match (wide, dual) {
+                                    (false, false) => {
+                                        sse2::rows::<false, 0>(buf, &fmt, &lanes, out)
+                                    }
+                                    (false, true) => sse2::rows::<true, 0>(buf, &fmt, &lanes, out),
+                                    (true, false) => avx2::rows::<false, 0>(buf, &fmt, &lanes, out),
+                                    (true, true) => avx2::rows::<true, 0>(buf, &fmt, &lanes, out),
+                                }
+                            };
+                            assert_eq!(ran, ok, "{profile:?} h {h} avx2 {wide}");
+                            if !ok {
+                                assert_eq!(e, LidarFrame::new(&fmt), "wrote nothing");
                             }
-                        };
-                        assert_eq!(ran, ok, "{profile:?} h {h}");
-                        if !ok {
-                            assert_eq!(e, LidarFrame::new(&fmt), "wrote nothing");
                         }
+                        assert_eq!(e, c, "{profile:?} h {h} avx2 {wide}");
                     }
-                    assert_eq!(e, c, "{profile:?} h {h}");
                 }
                 assert!(a.range_mm.iter().any(|&r| r != 0));
                 assert!(a.near_ir.iter().any(|&r| r != 0));

@@ -21,8 +21,8 @@
 //!    structure of arrays, row-major), counting every loss in [`AssemblerStats`]. The copy
 //!    (private `decode`) is one kernel driven by the `PacketFormat` table; for the known
 //!    layouts the table's values are fed to it as compile-time constants, and on x86-64 an
-//!    SSE2 form of it (`decode/sse2.rs`) does the work. Pixel channels are cache-line
-//!    aligned [`ChannelBuf`]s that read as slices.
+//!    SSE2 form of it (`decode/sse2.rs`; AVX2, `decode/avx2.rs`, where the CPU has it)
+//!    does the work. Pixel channels are cache-line aligned [`ChannelBuf`]s read as slices.
 //! 6. [`xyz`] and [`destagger`](mod@destagger): [`XyzLut`] turns a range image into sensor-frame
 //!    points; [`destagger()`]/[`stagger`] move between staggered and azimuth-aligned images.
 //!

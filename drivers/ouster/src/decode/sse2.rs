@@ -15,21 +15,21 @@ use super::{BLOCK, NIR, Out, RANGE, RANGE2, REFL, REFL2, SIGNAL, SIGNAL2};
 use crate::format::PacketFormat;
 
 /// Bytes loaded per pixel: a field may sit anywhere in the first 16.
-const LOAD: usize = 16;
+pub(super) const LOAD: usize = 16;
 
 /// Into L2: a packet's prefetches are 32 KB, most of L1.
 const HINT: i32 = _MM_HINT_T1;
 /// How far ahead in the row the frame lines are prefetched: the next packet's run.
-const AHEAD: usize = BLOCK;
+pub(super) const AHEAD: usize = BLOCK;
 
 /// A field as the vector kernel extracts it from its pixel's 32-bit words:
 /// `((word >> shift) & mask) << up`. An absent field has mask 0 and reads as 0.
 #[derive(Clone, Copy)]
 pub(super) struct Lane {
-    word: usize,
-    shift: i32,
-    mask: i32,
-    up: i32,
+    pub(super) word: usize,
+    pub(super) shift: i32,
+    pub(super) mask: i32,
+    pub(super) up: i32,
 }
 
 /// The lanes of a table packed by `super::pack`, or `None` when a field crosses a 32-bit
