@@ -13,7 +13,6 @@ use std::path::PathBuf;
 
 use criterion::measurement::Measurement;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pcap_file::pcap::PcapReader;
 use twinfuse_ouster::{FrameAssembler, SensorInfo, XyzLut};
 
 #[path = "support/cpu_time.rs"]
@@ -30,28 +29,9 @@ fn data_dir() -> PathBuf {
     .join("ouster")
 }
 
-/// UDP payloads of an unfragmented Ethernet/IPv4 capture.
-fn udp_payloads(path: &PathBuf) -> Vec<Vec<u8>> {
-    let Ok(file) = std::fs::File::open(path) else {
-        return Vec::new();
-    };
-    let Ok(mut reader) = PcapReader::new(file) else {
-        return Vec::new();
-    };
-    let mut out = Vec::new();
-    while let Some(Ok(pkt)) = reader.next_packet() {
-        let d = &pkt.data;
-        if d.len() < 42 || d[12..14] != [0x08, 0x00] || d[23] != 17 {
-            continue;
-        }
-        let ihl = usize::from(d[14] & 0x0F) * 4;
-        let total = usize::from(u16::from_be_bytes([d[16], d[17]]));
-        if let Some(udp) = d.get(14 + ihl..14 + total) {
-            out.push(udp[8..].to_vec());
-        }
-    }
-    out
-}
+#[path = "support/pcap_udp.rs"]
+mod pcap_udp;
+use pcap_udp::udp_payloads;
 
 fn wall(c: &mut Criterion) {
     bench(c, "ouster_decode");
