@@ -122,12 +122,8 @@ fn cmd_demo_scenario(a: &DemoArgs, scenario: Scenario) -> Result<()> {
         seed: a.seed,
         clock_offset_ms: None,
     };
-    cmd_sim_scenario(&sim, scenario)?;
+    let facts = cmd_sim_scenario(&sim, scenario)?;
     let dir = &a.out;
-    let facts: twinfuse_sim::roadside::ScenarioFacts = serde_json::from_slice(
-        &std::fs::read(dir.join(twinfuse_sim::roadside::FACTS_FILE))
-            .with_context(|| format!("reading {}", dir.display()))?,
-    )?;
     let captures = [
         dir.join(&facts.fixed.lidar.capture),
         dir.join(&facts.probe.lidar.capture),
@@ -158,7 +154,7 @@ fn cmd_demo_scenario(a: &DemoArgs, scenario: Scenario) -> Result<()> {
 
 pub fn cmd_sim(a: &SimArgs) -> Result<()> {
     if let Some(scenario) = a.scenario {
-        return cmd_sim_scenario(a, scenario);
+        return cmd_sim_scenario(a, scenario).map(drop);
     }
     let truth = write_pcap(SimConfig::dual_os1_32_demo(), a.seconds, &a.out)
         .with_context(|| format!("writing {}", a.out.display()))?;
@@ -174,7 +170,11 @@ pub fn cmd_sim(a: &SimArgs) -> Result<()> {
     Ok(())
 }
 
-fn cmd_sim_scenario(a: &SimArgs, scenario: Scenario) -> Result<()> {
+/// Writes the scenario's directory and says what it holds; returns its facts.
+fn cmd_sim_scenario(
+    a: &SimArgs,
+    scenario: Scenario,
+) -> Result<twinfuse_sim::roadside::ScenarioFacts> {
     let mut opts = RoadsideOptions::new(a.seed, a.seconds);
     opts.feature_poor = matches!(scenario, Scenario::RoadsideFeaturePoor);
     opts.clock_offset_ns = a.clock_offset_ms.map(|ms| (ms * 1e6).round() as i64);
@@ -206,5 +206,5 @@ fn cmd_sim_scenario(a: &SimArgs, scenario: Scenario) -> Result<()> {
         twinfuse_sim::roadside::TRUTH_FILE,
         twinfuse_sim::roadside::CONFIG_FILE
     );
-    Ok(())
+    Ok(f)
 }
