@@ -63,16 +63,12 @@ fn tim_tp(k: i64) -> Vec<u8> {
 }
 
 fn pps_packet(sub_ns: u64) -> Vec<u8> {
-    let header = DataHeader {
-        version: 5,
-        slot: 1,
-        lidar_id: 1,
-        reserved: 0,
-        status: StatusCode(0),
-        timestamp_type: TimestampType::Pps,
-        data_type: DataType::ExtendedCartesian,
-        timestamp_raw: sub_ns.to_le_bytes(),
-    };
+    let header = DataHeader::single_lidar(
+        StatusCode(0),
+        TimestampType::Pps,
+        DataType::ExtendedCartesian,
+        sub_ns.to_le_bytes(),
+    );
     let returns = vec![
         RawReturn::Cartesian {
             x_mm: 5_000,

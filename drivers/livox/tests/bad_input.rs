@@ -11,16 +11,12 @@ use twinfuse_livox::{
 };
 
 fn type2_packet() -> Vec<u8> {
-    let header = DataHeader {
-        version: 5,
-        slot: 1,
-        lidar_id: 1,
-        reserved: 0,
-        status: StatusCode(0),
-        timestamp_type: TimestampType::Ptp,
-        data_type: DataType::ExtendedCartesian,
-        timestamp_raw: 1_000_000u64.to_le_bytes(),
-    };
+    let header = DataHeader::single_lidar(
+        StatusCode(0),
+        TimestampType::Ptp,
+        DataType::ExtendedCartesian,
+        1_000_000u64.to_le_bytes(),
+    );
     let returns: Vec<RawReturn> = (0..96)
         .map(|i| RawReturn::Cartesian {
             x_mm: 1000 + i,

@@ -307,16 +307,8 @@ impl Device {
         let mut out = [0u8; 64];
         while self.next_imu * IMU_PERIOD_NS <= elapsed_ns {
             let (timestamp_type, timestamp_raw, status) = self.stamp(self.next_imu * IMU_PERIOD_NS);
-            let header = DataHeader {
-                version: 5,
-                slot: 1,
-                lidar_id: 1,
-                reserved: 0,
-                status,
-                timestamp_type,
-                data_type: DataType::Imu,
-                timestamp_raw,
-            };
+            let header =
+                DataHeader::single_lidar(status, timestamp_type, DataType::Imu, timestamp_raw);
             if let Ok(n) = emit_imu(&header, &sample, &mut out) {
                 let _ = self.sock.send_to(&out[..n], imu_to);
             }
@@ -380,16 +372,12 @@ impl Device {
                 };
             }
             let (timestamp_type, timestamp_raw, status) = self.stamp(first * POINT_INTERVAL_NS);
-            let header = DataHeader {
-                version: 5,
-                slot: 1,
-                lidar_id: 1,
-                reserved: 0,
+            let header = DataHeader::single_lidar(
                 status,
                 timestamp_type,
-                data_type: DataType::ExtendedCartesian,
+                DataType::ExtendedCartesian,
                 timestamp_raw,
-            };
+            );
             if let Ok(n) = emit_points(&header, &returns, &mut out) {
                 let _ = self.sock.send_to(&out[..n], data_to);
             }

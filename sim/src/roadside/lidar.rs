@@ -152,16 +152,12 @@ pub fn write_livox(
             key: "start_tai_ns".into(),
             reason: "stamp before the epoch".into(),
         })?;
-        let header = DataHeader {
-            version: 5,
-            slot: 1,
-            lidar_id: 1,
-            reserved: 0,
-            status: StatusCode(0),
-            timestamp_type: TimestampType::Ptp,
-            data_type: DataType::ExtendedCartesian,
-            timestamp_raw: stamp.to_le_bytes(),
-        };
+        let header = DataHeader::single_lidar(
+            StatusCode(0),
+            TimestampType::Ptp,
+            DataType::ExtendedCartesian,
+            stamp.to_le_bytes(),
+        );
         let n = emit_points(&header, &returns, &mut payload).map_err(|e| SimError::Emit {
             sensor: format!("livox stream {}", run.stream),
             reason: e.to_string(),

@@ -307,6 +307,26 @@ pub struct DataHeader {
 }
 
 impl DataHeader {
+    /// The header a single-LiDAR device writes (slot 1, LiDAR id 1, the current version):
+    /// what the emulators and LVX2 conversion send.
+    pub fn single_lidar(
+        status: StatusCode,
+        timestamp_type: TimestampType,
+        data_type: DataType,
+        timestamp_raw: [u8; 8],
+    ) -> DataHeader {
+        DataHeader {
+            version: VERSION,
+            slot: 1,
+            lidar_id: 1,
+            reserved: 0,
+            status,
+            timestamp_type,
+            data_type,
+            timestamp_raw,
+        }
+    }
+
     pub fn parse(bytes: &[u8]) -> Result<DataHeader, PacketError> {
         Ok(DataPacket::new_checked(bytes)?.header())
     }

@@ -198,16 +198,12 @@ impl Package<'_> {
             .encode(timestamp_type)
             .ok_or(fault("GPS time outside the UTC format's years 2000..=2255"))?;
         let (head, samples) = out.split_at_mut(HEADER_LEN);
-        DataHeader {
-            version: crate::data::VERSION,
-            slot: 1,
-            lidar_id: 1,
-            reserved: 0,
-            status: StatusCode(0),
+        DataHeader::single_lidar(
+            StatusCode(0),
             timestamp_type,
-            data_type: DataType::ExtendedCartesian,
+            DataType::ExtendedCartesian,
             timestamp_raw,
-        }
+        )
         .emit(head)?;
         for (s, p) in samples
             .chunks_exact_mut(SDK1_SAMPLE)
