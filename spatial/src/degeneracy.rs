@@ -19,6 +19,18 @@ pub enum Direction {
 }
 
 impl Direction {
+    /// Index in the [rotation; translation] perturbation.
+    pub fn axis(self) -> usize {
+        match self {
+            Direction::RotationX => 0,
+            Direction::RotationY => 1,
+            Direction::RotationZ => 2,
+            Direction::TranslationX => 3,
+            Direction::TranslationY => 4,
+            Direction::TranslationZ => 5,
+        }
+    }
+
     fn from_axis(i: usize) -> Self {
         match i {
             0 => Direction::RotationX,
@@ -41,27 +53,57 @@ pub struct Degeneracy {
     pub weakest: Direction,
     /// Share of the weakest eigenvector on that component (1 = a pure axis).
     pub weakest_purity: f64,
-    /// Lever arm (m) that puts rotations on the scale of translations: the RMS distance of
-    /// the inliers from their centroid.
-    pub lever_m: f64,
+    /// Lever arms (m) that put rotations about x, y and z on the scale of translations:
+    /// the RMS distance of the inliers from each axis through their centroid. Why one per
+    /// axis: a long, narrow cloud (a corridor, a street seen down its length) rolls about
+    /// its length with a lever of metres, not of its length, and one isotropic lever would
+    /// call that roll weak.
+    pub lever_m: [f64; 3],
 }
 
 /// Normalises `h` (ordered [rotation; translation] about the source origin) to rotations about
-/// `centroid`, scaled by `lever_m` into metres of displacement, and decomposes it.
-pub fn analyse(h: &Matrix6<f64>, centroid: &Vector3<f64>, lever_m: f64) -> Degeneracy {
+/// `centroid`, scaled by `lever_m` (per rotation axis) into metres of displacement, and
+/// decomposes it.
+pub fn analyse(h: &Matrix6<f64>, centroid: &Vector3<f64>, lever_m: [f64; 3]) -> Degeneracy {
+    analyse_holding(h, centroid, lever_m, &[false; 6])
+}
+
+/// As [`analyse`], for a registration that held some axes: after normalising, they are
+/// taken out (rows and columns zeroed, diagonals the largest of the others), so the rest
+/// are judged given them. A held translation is held about the centroid
+/// here, which is stricter than about the source origin (it leaves yaw about the centroid
+/// free): the check errs towards "not guaranteed".
+pub fn analyse_holding(
+    h: &Matrix6<f64>,
+    centroid: &Vector3<f64>,
+    lever_m: [f64; 3],
+    held: &[bool; 6],
+) -> Degeneracy {
     // [w; v_origin] = A [w; v_centroid], from p + w x (p - c) + v_c = p + w x p + (v_c + c x w).
     let mut a = Matrix6::identity();
     a.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(centroid));
-    let lever = if lever_m > 0.0 { lever_m } else { 1.0 };
+    let lever = lever_m.map(|l| if l > 0.0 { l } else { 1.0 });
     let s = Matrix6::from_diagonal(&nalgebra::Vector6::new(
-        1.0 / lever,
-        1.0 / lever,
-        1.0 / lever,
+        1.0 / lever[0],
+        1.0 / lever[1],
+        1.0 / lever[2],
         1.0,
         1.0,
         1.0,
     ));
-    let hn = s * a.transpose() * h * a * s;
+    let mut hn = s * a.transpose() * h * a * s;
+    let free = hn;
+    let d = (0..6)
+        .filter(|&k| !held[k])
+        .map(|k| free[(k, k)])
+        .fold(0.0, f64::max);
+    for i in (0..6).filter(|&i| held[i]) {
+        for k in 0..6 {
+            hn[(i, k)] = 0.0;
+            hn[(k, i)] = 0.0;
+        }
+        hn[(i, i)] = d;
+    }
     let eig = SymmetricEigen::new(0.5 * (hn + hn.transpose()));
     let mut order = [0usize, 1, 2, 3, 4, 5];
     order.sort_by(|&x, &y| eig.eigenvalues[x].total_cmp(&eig.eigenvalues[y]));
@@ -94,11 +136,11 @@ mod tests {
         let mut h = Matrix6::from_diagonal(&nalgebra::Vector6::new(5.0, 5.0, 5.0, 1.0, 1e-4, 1.0));
         h[(0, 3)] = 0.1;
         h[(3, 0)] = 0.1;
-        let d = analyse(&h, &Vector3::zeros(), 1.0);
+        let d = analyse(&h, &Vector3::zeros(), [1.0; 3]);
         assert_eq!(d.weakest, Direction::TranslationY);
         assert!(d.relative_eigenvalues[0] < 1e-4);
         assert!((d.relative_eigenvalues[5] - 1.0).abs() < 1e-12);
-        let d = analyse(&Matrix6::zeros(), &Vector3::zeros(), 0.0);
+        let d = analyse(&Matrix6::zeros(), &Vector3::zeros(), [0.0; 3]);
         assert_eq!(d.relative_eigenvalues, [0.0; 6]);
     }
 
@@ -112,7 +154,7 @@ mod tests {
         a.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&c));
         let ainv = a.try_inverse().unwrap();
         let h_origin = ainv.transpose() * hc * ainv;
-        let d = analyse(&h_origin, &c, 1.0);
+        let d = analyse(&h_origin, &c, [1.0; 3]);
         for e in d.relative_eigenvalues {
             assert!((e - 1.0).abs() < 1e-9, "{:?}", d.relative_eigenvalues);
         }

@@ -10,7 +10,7 @@ use thiserror::Error;
 
 use crate::cloud::{IndexedCloud, Point};
 use crate::covariance::plane_covariances;
-use crate::degeneracy::analyse;
+use crate::degeneracy::analyse_holding;
 pub use crate::degeneracy::{Degeneracy, Direction};
 use crate::se3::{exp, skew};
 use crate::voxel::VoxelGrid;
@@ -164,13 +164,40 @@ pub struct Registration {
     pub verdict: PositionVerdict,
 }
 
+impl Linearised {
+    /// Takes the held axes out of the system: each one's row and column of H become a unit
+    /// row scaled by the largest diagonal element of its own kind (rotation or translation,
+    /// whose units differ), so the step along it is zero and the degeneracy analysis neither
+    /// picks it nor measures the others against it; its gradient becomes zero.
+    fn hold(&mut self, held: &[bool; 6]) {
+        self.h_free = self.h;
+        for i in (0..6).filter(|&i| held[i]) {
+            let kind = if i < 3 { 0..3 } else { 3..6 };
+            let d = kind
+                .filter(|&k| !held[k])
+                .map(|k| self.h_free[(k, k)])
+                .fold(0.0, f64::max);
+            let d = if d > 0.0 { d } else { 1.0 };
+            for k in 0..6 {
+                self.h[(i, k)] = 0.0;
+                self.h[(k, i)] = 0.0;
+            }
+            self.h[(i, i)] = d;
+            self.b[i] = 0.0;
+        }
+    }
+}
+
 struct Linearised {
     h: Matrix6<f64>,
+    /// H before an axis was held: what the degeneracy analysis reads.
+    h_free: Matrix6<f64>,
     b: Vector6<f64>,
     error: f64,
     inliers: usize,
     centroid: Vector3<f64>,
-    spread: f64,
+    /// RMS distance of the inliers from the x, y and z axes through their centroid.
+    spread: [f64; 3],
 }
 
 impl Gicp {
@@ -181,12 +208,32 @@ impl Gicp {
         source: &GicpCloud,
         initial: &Isometry3<f64>,
     ) -> Registration {
+        self.register_holding(target, source, initial, &[])
+    }
+
+    /// As [`Self::register`], but the `held` directions of the right perturbation (source
+    /// frame) keep their values from `initial`: the remedy of Zhang, Kaess and Singh
+    /// (ICRA 2016) for a degenerate direction, where the cost has no say and a step along
+    /// it only follows noise. The caller must know that direction from elsewhere; the
+    /// degeneracy check looks at the other five.
+    pub fn register_holding(
+        &self,
+        target: &GicpCloud,
+        source: &GicpCloud,
+        initial: &Isometry3<f64>,
+        held: &[Direction],
+    ) -> Registration {
+        let mut hold = [false; 6];
+        for d in held {
+            hold[d.axis()] = true;
+        }
         let mut t = *initial;
         let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(source.cloud.len());
         let mut lambda = 1e-6;
         let mut converged = false;
         let mut iterations = 0;
         let mut lin = self.linearise(target, source, &t, &mut pairs);
+        lin.hold(&hold);
         for _ in 0..self.max_iterations {
             iterations += 1;
             // Levenberg-Marquardt on the current correspondences: damp until the cost drops.
@@ -218,8 +265,9 @@ impl Gicp {
                 break;
             }
             lin = self.linearise(target, source, &t, &mut pairs);
+            lin.hold(&hold);
         }
-        self.result(t, &lin, source.cloud.len(), iterations, converged)
+        self.result(t, &lin, source.cloud.len(), iterations, converged, &hold)
     }
 
     fn result(
@@ -229,11 +277,12 @@ impl Gicp {
         source_points: usize,
         iterations: usize,
         converged: bool,
+        held: &[bool; 6],
     ) -> Registration {
         let inlier_ratio = lin.inliers as f64 / source_points.max(1) as f64;
         let dof = (3 * lin.inliers).saturating_sub(6).max(1) as f64;
         let covariance = lin.h.try_inverse().map(|inv| inv * (lin.error / dof));
-        let degeneracy = analyse(&lin.h, &lin.centroid, lin.spread);
+        let degeneracy = analyse_holding(&lin.h_free, &lin.centroid, lin.spread, held);
         let verdict = if inlier_ratio < self.min_inlier_ratio {
             PositionVerdict::NotGuaranteed(PositionReason::TooFewInliers {
                 ratio: inlier_ratio,
@@ -287,7 +336,7 @@ impl Gicp {
         let (mut b_r, mut b_t) = (Vector3::zeros(), Vector3::zeros());
         let mut error = 0.0;
         let mut sum = Vector3::zeros();
-        let mut sum_sq = 0.0;
+        let mut sum_sq = Vector3::zeros();
         for (i, (p, cs)) in source.cloud.points().iter().zip(&source.covs).enumerate() {
             let ps = to_vec(p);
             let q = r * ps + tr;
@@ -318,7 +367,7 @@ impl Gicp {
             b_t -= m_res;
             error += res.dot(&m_res);
             sum += ps;
-            sum_sq += ps.norm_squared();
+            sum_sq += ps.component_mul(&ps);
             pairs.push((i as u32, j));
         }
         let mut h = Matrix6::zeros();
@@ -331,9 +380,15 @@ impl Gicp {
         b.fixed_rows_mut::<3>(3).copy_from(&b_t);
         let n = pairs.len().max(1) as f64;
         let centroid = sum / n;
-        let spread = (sum_sq / n - centroid.norm_squared()).max(0.0).sqrt();
+        let var = (sum_sq / n - centroid.component_mul(&centroid)).map(|v| v.max(0.0));
+        let spread = [
+            (var.y + var.z).sqrt(),
+            (var.x + var.z).sqrt(),
+            (var.x + var.y).sqrt(),
+        ];
         Linearised {
             h,
+            h_free: h,
             b,
             error,
             inliers: pairs.len(),

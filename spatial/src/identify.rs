@@ -59,8 +59,15 @@ pub enum NotIdentified {
     NoClusters,
     #[error("no cluster within {gate} m of the hint (nearest at {nearest:.2} m)")]
     NoneWithinGate { gate: f32, nearest: f64 },
-    #[error("{within_gate} cluster(s) within the gate, none of the probe's size")]
-    NoneOfExpectedSize { within_gate: usize },
+    #[error(
+        "{within_gate} cluster(s) within the gate, none of the probe's size (nearest {:.2} x {:.2} x {:.2} m)",
+        nearest_size[0], nearest_size[1], nearest_size[2]
+    )]
+    NoneOfExpectedSize {
+        within_gate: usize,
+        /// Length, width, height of the in-gate cluster nearest the hint.
+        nearest_size: [f32; 3],
+    },
     #[error("{candidates} clusters within the gate have the probe's size")]
     Ambiguous { candidates: usize },
 }
@@ -80,6 +87,7 @@ impl ProbeIdentifier {
         let mut within_gate = 0;
         let mut found: Option<Identified> = None;
         let mut candidates = 0;
+        let mut nearest_in_gate = (f64::INFINITY, [0f32; 3]);
         for (i, c) in clusters.iter().enumerate() {
             let d = (c.centroid[0] - hint[0]).hypot(c.centroid[1] - hint[1]);
             nearest = nearest.min(d);
@@ -88,6 +96,9 @@ impl ProbeIdentifier {
             }
             within_gate += 1;
             let size = oriented_size(c, points);
+            if d < nearest_in_gate.0 {
+                nearest_in_gate = (d, size);
+            }
             let fits = self.size.length.contains(size[0])
                 && self.size.width.contains(size[1])
                 && self.size.height.contains(size[2]);
@@ -108,7 +119,10 @@ impl ProbeIdentifier {
                 gate: self.gate,
                 nearest,
             }),
-            (None, _) => Err(NotIdentified::NoneOfExpectedSize { within_gate }),
+            (None, _) => Err(NotIdentified::NoneOfExpectedSize {
+                within_gate,
+                nearest_size: nearest_in_gate.1,
+            }),
         }
     }
 }
@@ -223,10 +237,16 @@ mod tests {
         let pts = person([0.0, 0.0]);
         let cl = clusters(&pts);
         let id = identifier();
-        assert_eq!(
-            id.identify(&cl, &pts, [0.5, 0.0, 0.0]),
-            Err(NotIdentified::NoneOfExpectedSize { within_gate: 1 })
-        );
+        match id.identify(&cl, &pts, [0.5, 0.0, 0.0]) {
+            Err(NotIdentified::NoneOfExpectedSize {
+                within_gate: 1,
+                nearest_size,
+            }) => assert!(
+                nearest_size[2] > 1.0 && nearest_size[0] < 1.0,
+                "{nearest_size:?}"
+            ),
+            other => panic!("{other:?}"),
+        }
         assert!(matches!(
             id.identify(&cl, &pts, [50.0, 0.0, 0.0]),
             Err(NotIdentified::NoneWithinGate { .. })

@@ -8,6 +8,7 @@
 //! 2. [`voxel`]: [`VoxelGrid`] downsampling (centroid per voxel).
 //! 3. [`basemap`]: [`BaseMapBuilder`] / [`BaseMap`] and [`DifferenceDetector`] (dynamic
 //!    points of a fixed frame).
+//!    [`ground`]: [`GroundGrid`] under the base map, so newly seen floor is not an object.
 //! 4. [`cluster`]: [`EuclideanClustering`] of the dynamic points; [`identify`]:
 //!    [`ProbeIdentifier`] picks the probe's cluster with the GNSS hint.
 //! 5. [`covariance`] and [`gicp`]: [`GicpCloud`] (downsampled, indexed, per-point
@@ -37,6 +38,7 @@ pub mod cluster;
 pub mod covariance;
 pub mod degeneracy;
 pub mod gicp;
+pub mod ground;
 pub mod identify;
 pub mod pcd;
 mod se3;
@@ -48,6 +50,7 @@ pub use basemap::{BaseMap, BaseMapBuilder, DifferenceDetector, DifferenceStats};
 pub use cloud::{IndexedCloud, Point};
 pub use cluster::{Cluster, ClusterStats, EuclideanClustering};
 pub use gicp::{Gicp, GicpCloud, GicpPrep, PositionReason, PositionVerdict, Registration};
+pub use ground::GroundGrid;
 pub use identify::{ExpectedSize, Identified, NotIdentified, ProbeIdentifier, Span};
 pub use timeguard::{TimeGuarantee, TimeReason, TimeSettings, TimeVerdict};
 

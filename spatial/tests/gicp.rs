@@ -131,6 +131,35 @@ fn a_corridor_is_degenerate_along_its_axis() {
 }
 
 #[test]
+fn holding_the_open_axis_of_a_corridor_keeps_it_and_guarantees_the_rest() {
+    // The truth moves 0.3 m along the corridor; the initial pose knows that (as the fixed
+    // scanner's view of the probe would) and is off in the other five directions.
+    let gt = Isometry3::from_parts(
+        Translation3::new(0.3, 0.1, 0.05),
+        UnitQuaternion::from_euler_angles(0.01, -0.01, 0.02),
+    );
+    let (t, s) = synthetic_pair(&synthetic::corridor(), &gt);
+    let initial =
+        Isometry3::from_parts(Translation3::new(0.3, 0.0, 0.0), UnitQuaternion::identity());
+    let free = Gicp::default().register(&t, &s, &initial);
+    assert!(matches!(
+        free.verdict,
+        PositionVerdict::NotGuaranteed(PositionReason::Degenerate {
+            direction: Direction::TranslationX,
+            ..
+        })
+    ));
+    let held = Gicp::default().register_holding(&t, &s, &initial, &[Direction::TranslationX]);
+    let (et, er) = error_cm_deg(&held.t_target_source, &gt);
+    eprintln!("corridor held: {et:.3} cm {er:.4} deg {:?}", held.verdict);
+    assert_eq!(held.verdict, PositionVerdict::Guaranteed);
+    // Along the axis the source origin stayed where it started: the step there is zero.
+    let moved = (held.t_target_source.translation.vector - initial.translation.vector).x;
+    assert!(moved.abs() < 0.01, "{moved}");
+    assert!(et < 1.5 && er < 0.05, "{et} cm {er} deg");
+}
+
+#[test]
 fn a_single_plane_is_degenerate() {
     let gt = Isometry3::from_parts(
         Translation3::new(0.2, -0.3, 0.1),
