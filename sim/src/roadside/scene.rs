@@ -107,6 +107,33 @@ fn garden(scene: &mut Scene) {
         30,
         BoxShape::aabb([-6.0, 4.0], [-14.6, -13.4], [0.0, 0.6]),
     );
+    // The roof's stair house in the gap of the east wall, and pots round the loop's ends:
+    // what the probe looks at down the south straight, in the fixed scanner's field too.
+    // The 3 m wall fixes the probe's pitch (the parapet is too low for it), its south face
+    // the across-track position (the walls alone leave the probe free to slide along them).
+    scene.add_box(
+        ObjectClass::Building,
+        80,
+        BoxShape::aabb([12.8, 14.6], [-2.0, 2.0], [0.0, 3.0]),
+    );
+    for (x, y, r) in [
+        (10.2, -1.8, 0.35),
+        (10.2, 1.8, 0.35),
+        (5.0, 0.0, 0.5),
+        (-5.0, 0.0, 0.5),
+        (-10.2, -1.8, 0.35),
+        (-10.2, 1.8, 0.35),
+    ] {
+        scene.add_cylinder(
+            ObjectClass::Planter,
+            35,
+            Cylinder {
+                center: [x, y],
+                radius: r,
+                z: [0.0, 1.0],
+            },
+        );
+    }
     // The centre island: a planter between two trees.
     scene.add_box(
         ObjectClass::Planter,
