@@ -11,7 +11,7 @@ use twinfuse::batch::PointBatch;
 use twinfuse::config::{Config, RoadsideConfig};
 use twinfuse::map4d::Map4d;
 use twinfuse::roadside::buffers::{FixedFrames, transform_into};
-use twinfuse::roadside::preprocess::{BaseMapState, FixedPreprocessor, level_mobile};
+use twinfuse::roadside::preprocess::{self, BaseMapState, FixedPreprocessor, level_mobile};
 use twinfuse::roadside::synthetic::RoadsideScene;
 use twinfuse::roadside::{RoadsideStage, identify, integrate, register, timeguard};
 use twinfuse::time::{Stamp, Timestamp};
@@ -157,7 +157,7 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let fixed0 = frames.at(stamp).expect("fixed frame at the stamp");
     let dynamic0 = fixed0.dynamic_points();
     let q = s.scene.vehicle_pose(s.scene.true_time(10)).rotation;
-    let lev = level_mobile(m0, &q, &settings);
+    let lev = level_mobile(m0, &q, preprocess::Motion::default(), &settings);
     let hint = settings
         .site
         .geodetic(&(s.scene.vehicle_pose(stamp.ns()).translation.vector))
@@ -174,8 +174,8 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
         &settings,
         &mut cleaned,
     );
-    let reg = register::register(&cleaned, &lev.level, &init.map_t_levelled, ready, &settings)
-        .expect("registered");
+    let reg =
+        register::register(&cleaned, &lev.level, &init, ready, &settings).expect("registered");
     eprintln!(
         "registration: {:?}, {} iterations, inliers {:.2} of {} source points",
         reg.reg.verdict, reg.reg.iterations, reg.reg.inlier_ratio, reg.reg.source_points
@@ -201,7 +201,7 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
         b.iter(|| pre.process(black_box(f0), &settings, Some(&ready.map)))
     });
     g.bench_function("preprocess_mobile", |b| {
-        b.iter(|| level_mobile(black_box(m0), &q, &settings))
+        b.iter(|| level_mobile(black_box(m0), &q, preprocess::Motion::default(), &settings))
     });
     g.bench_function("identify", |b| {
         b.iter(|| identify::identify_and_align(black_box(&dynamic0), hint, lev.enu_yaw, &settings))
@@ -224,15 +224,7 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
         b.iter(|| twinfuse_spatial::GicpCloud::new(black_box(&cleaned), &settings.source_prep))
     });
     g.bench_function("register", |b| {
-        b.iter(|| {
-            register::register(
-                black_box(&cleaned),
-                &lev.level,
-                &init.map_t_levelled,
-                ready,
-                &settings,
-            )
-        })
+        b.iter(|| register::register(black_box(&cleaned), &lev.level, &init, ready, &settings))
     });
     g.bench_function("time_guarantee", |b| {
         b.iter(|| {

@@ -61,6 +61,10 @@ pub struct GicpConfig {
     pub min_inlier_ratio: f64,
     #[serde(default = "default_eig")]
     pub min_relative_eigenvalue: f64,
+    /// Mobile points with no base-map point this close after the initial alignment lie
+    /// outside what the fixed scanner saw and are not registered; 0 registers all.
+    #[serde(default = "default_coverage")]
+    pub coverage_m: f32,
 }
 
 impl Default for GicpConfig {
@@ -72,12 +76,16 @@ impl Default for GicpConfig {
             max_iterations: default_gicp_iter(),
             min_inlier_ratio: default_inlier(),
             min_relative_eigenvalue: default_eig(),
+            coverage_m: default_coverage(),
         }
     }
 }
 
 fn default_gicp_voxel() -> f32 {
-    0.2
+    // Garden furniture is decimetres across: at 0.2 m leaves a pot or a trunk is one or two
+    // points and the registration leans on floor and walls alone (tilting by tenths of a
+    // degree on the scenario); 0.1 m keeps their shape.
+    0.1
 }
 fn default_gicp_k() -> usize {
     20
@@ -87,6 +95,9 @@ fn default_gicp_corr() -> f64 {
 }
 fn default_gicp_iter() -> usize {
     30
+}
+fn default_coverage() -> f32 {
+    0.3
 }
 fn default_inlier() -> f64 {
     twinfuse_spatial::Gicp::default().min_inlier_ratio
@@ -121,6 +132,10 @@ pub struct RoadsideConfig {
     /// A fixed point with no base-map point this close is dynamic.
     #[serde(default = "default_dynamic_radius")]
     pub dynamic_radius_m: f32,
+    /// Dynamic points less than this above the base map's ground are newly seen ground (floor
+    /// a vehicle shadowed while the map was built), not objects; 0 keeps them.
+    #[serde(default = "default_ground_clearance")]
+    pub ground_clearance_m: f32,
     /// Mobile points farther than this from the probe's LiDAR are removed.
     #[serde(default = "default_max_range")]
     pub max_range_m: f32,
@@ -140,6 +155,17 @@ pub struct RoadsideConfig {
     pub vehicle_size_min_fraction: f32,
     #[serde(default = "default_size_margin")]
     pub vehicle_size_margin_m: f32,
+    /// How well the fixed scanner places the body across its track from the faces it sees
+    /// (one sigma, metres). The registration takes it as a measurement beside the mobile
+    /// cloud, so a scene of walls along the track no longer leaves that direction open;
+    /// 0 registers the mobile cloud alone.
+    #[serde(default = "default_body_across_sigma")]
+    pub body_across_sigma_m: f64,
+    /// How well the fixed scanner measures the height of the probe's roof from its mast
+    /// (one sigma, metres); it stands in for the registration's height when the scene
+    /// leaves that open (little floor in the probe's view). 0: never.
+    #[serde(default = "default_body_top_sigma")]
+    pub body_top_sigma_m: f64,
     /// Centre of the vehicle body in the vehicle frame (where the identified centroid is
     /// put for the initial alignment).
     #[serde(default)]
@@ -180,6 +206,15 @@ fn default_min_fraction() -> f32 {
 }
 fn default_dynamic_radius() -> f32 {
     0.2
+}
+fn default_body_top_sigma() -> f64 {
+    0.02
+}
+fn default_body_across_sigma() -> f64 {
+    0.03
+}
+fn default_ground_clearance() -> f32 {
+    0.15
 }
 fn default_max_range() -> f32 {
     40.0
@@ -322,6 +357,17 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
         return Err((key("base_map_min_fraction"), "must be in 0..=1".into()));
     }
     positive(f64::from(r.dynamic_radius_m), "dynamic_radius_m")?;
+    for (k, v) in [
+        ("body_across_sigma_m", r.body_across_sigma_m),
+        ("body_top_sigma_m", r.body_top_sigma_m),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err((key(k), "must be >= 0".into()));
+        }
+    }
+    if !(r.ground_clearance_m.is_finite() && r.ground_clearance_m >= 0.0) {
+        return Err((key("ground_clearance_m"), "must be >= 0".into()));
+    }
     positive(f64::from(r.max_range_m), "max_range_m")?;
     positive(f64::from(r.cluster_tolerance_m), "cluster_tolerance_m")?;
     if r.cluster_min_points == 0 {
@@ -357,6 +403,9 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     }
     if !(g.min_relative_eigenvalue.is_finite() && g.min_relative_eigenvalue >= 0.0) {
         return Err((key("gicp.min_relative_eigenvalue"), "must be >= 0".into()));
+    }
+    if !(g.coverage_m.is_finite() && g.coverage_m >= 0.0) {
+        return Err((key("gicp.coverage_m"), "must be >= 0".into()));
     }
     if let Some(k) = r.time_k
         && !(1..=50).contains(&k)

@@ -8,6 +8,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use twinfuse_geo::Geodetic;
 use twinfuse_spatial::{IndexedCloud, Point};
 
+use super::preprocess::Motion;
 use crate::batch::PointBatch;
 use crate::nav::{LeverArmStatus, NavData, NavRecord};
 use crate::time::Timestamp;
@@ -102,6 +103,10 @@ impl PendingMobile {
     }
 }
 
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
 /// A GNSS fix with the lever arm applied, as the identification's hint.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hint {
@@ -170,6 +175,30 @@ impl NavHistory {
                     h_acc_m: e.2,
                 }),
         }
+    }
+
+    /// The probe's forward speed and yaw rate at `t`: central differences over
+    /// +-`half_ns` of the GNSS track (projected on the heading) and of the AHRS yaw. `None`
+    /// without fixes and attitudes on both sides.
+    pub fn motion_at(&self, t: Timestamp, half_ns: i64, max_age_ns: i64) -> Option<Motion> {
+        let (t0, t1) = (t.saturating_add_ns(-half_ns), t.saturating_add_ns(half_ns));
+        let (a, b) = (self.hint_at(t0, max_age_ns)?, self.hint_at(t1, max_age_ns)?);
+        let (qa, qb) = (
+            self.attitude_at(t0, max_age_ns)?,
+            self.attitude_at(t1, max_age_ns)?,
+        );
+        let dt = 2.0 * half_ns as f64 * 1e-9;
+        // Over a few decimetres the plane tangent at the fix is exact to micrometres.
+        const R: f64 = 6_371_000.0;
+        let (pa, pb) = (a.position, b.position);
+        let north = (pb.lat_deg - pa.lat_deg).to_radians() * R;
+        let east = (pb.lon_deg - pa.lon_deg).to_radians() * R * pa.lat_deg.to_radians().cos();
+        let (ya, yb) = (qa.euler_angles().2, qb.euler_angles().2);
+        let yaw = ya + 0.5 * wrap(yb - ya);
+        Some(Motion {
+            speed_mps: (east * yaw.cos() + north * yaw.sin()) / dt,
+            yaw_rate: wrap(yb - ya) / dt,
+        })
     }
 
     /// The attitude (vehicle -> ENU) at `t`, slerped between the two around it.

@@ -72,7 +72,10 @@ impl RoadsideStage {
             rec.hint_position_m = Some(full(h));
         }
         let mut lap = ThreadCpu::start();
-        let lev = level_mobile(b, &att, s);
+        // Speed and turn over +-250 ms (RTK noise over shorter spans is centimetres per second); a probe without them is not deskewed (and says so).
+        let motion = self.nav.motion_at(stamp, 250_000_000, age);
+        rec.deskew = motion.map(|m| [m.speed_mps, m.yaw_rate]);
+        let lev = level_mobile(b, &att, motion.unwrap_or_default(), s);
         rec.points.far = lev.far;
         rec.points.levelled = lev.points.len();
         rec.cpu.preprocess_mobile_us = lap.lap_ns() as f64 * 1e-3;
@@ -81,7 +84,14 @@ impl RoadsideStage {
             return Err("no fixed frame stamped at the mobile stamp".into());
         };
         rec.cpu.preprocess_fixed_us = f0.preprocess_cpu_ns as f64 * 1e-3;
-        let dynamic0 = f0.dynamic_points();
+        let mut dynamic0 = f0.dynamic_points();
+        if let Some(g) = &ready.ground
+            && s.ground_clearance_m > 0.0
+        {
+            let before = dynamic0.len();
+            dynamic0.retain(|p| !g.is_ground(p, s.ground_clearance_m));
+            rec.points.newly_seen_ground = before - dynamic0.len();
+        }
         lap.lap_ns();
         let initial = identify::identify_and_align(&dynamic0, hint.position, lev.enu_yaw, s);
         rec.cpu.identify_us = lap.lap_ns() as f64 * 1e-3;
@@ -113,9 +123,9 @@ impl RoadsideStage {
             &mut cleaned,
         );
         rec.points.on_moving_objects = cs.on_moving_objects;
+        rec.points.outside_fixed_view = cs.outside_fixed_view;
         rec.cpu.align_clean_us = lap.lap_ns() as f64 * 1e-3;
-        let registered =
-            register::register(&cleaned, &lev.level, &initial.map_t_levelled, ready, s);
+        let registered = register::register(&cleaned, &lev.level, &initial, ready, s);
         rec.cpu.register_us = lap.lap_ns() as f64 * 1e-3;
         let registered = registered.map_err(|e| {
             self.stats.position_not_guaranteed += 1;
@@ -135,6 +145,9 @@ impl RoadsideStage {
             ]
         });
         rec.inlier_ratio = Some(reg.inlier_ratio);
+        rec.held_from_fixed_view = registered.held_from_fixed_view.clone();
+        rec.min_relative_eigenvalue = Some(reg.degeneracy.relative_eigenvalues[0]);
+        rec.weakest_direction = Some(format!("{:?}", reg.degeneracy.weakest));
         rec.gicp_iterations = Some(reg.iterations);
         rec.position_reason = reasons::position(&reg.verdict);
         rec.position_guaranteed = reg.verdict == PositionVerdict::Guaranteed;

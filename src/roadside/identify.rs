@@ -23,6 +23,9 @@ pub struct InitialAlignment {
     /// map <- levelled vehicle.
     pub map_t_levelled: Isometry3<f64>,
     pub map_yaw: f64,
+    /// Height (map z) of the vehicle reference from the roof the fixed scanner saw from its
+    /// mast, when it saw enough of it (see [`roof_height`]).
+    pub vehicle_z_from_roof: Option<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -67,7 +70,12 @@ pub fn identify_and_align(
     // fixed scanner sees the body's upper sides and its centroid says little about where
     // the vehicle reference is vertically. G-ICP refines both.
     let position = Vector3::new(body[0] - centre.x, body[1] - centre.y, hint_local.z);
+    let vehicle_z_from_roof = clusters
+        .get(id.cluster)
+        .and_then(|c| roof_height(c, dynamic))
+        .map(|roof| roof - s.vehicle_top_m);
     Ok(InitialAlignment {
+        vehicle_z_from_roof,
         identified,
         distance_to_hint_m: id.distance_to_hint,
         cluster_size_m: id.size,
@@ -122,11 +130,36 @@ pub fn body_from_faces(
     ]
 }
 
+/// The roof's height: the median of the cluster's points within 4 cm of its highest. Why
+/// the median of a band and not the maximum: the maximum of a few hundred points with
+/// centimetres of range noise sits above the surface; why a thin band: from a mast the roof
+/// is seen at a grazing angle and the band also holds the top of the sides, which would
+/// pull a wider band's median down. `None` with fewer than 3 points in the band: then the top
+/// may be the highest row of side points a decimetre or more below the roof (seen on the
+/// scenario at 20 m), not the roof.
+pub fn roof_height(c: &twinfuse_spatial::Cluster, points: &[Point]) -> Option<f64> {
+    let top = f64::from(c.max[2]);
+    let mut band: Vec<f64> = c
+        .indices
+        .iter()
+        .filter_map(|&i| points.get(i as usize))
+        .map(|p| f64::from(p[2]))
+        .filter(|&z| z > top - 0.04)
+        .collect();
+    if band.len() < 3 {
+        return None;
+    }
+    band.sort_by(f64::total_cmp);
+    band.get(band.len() / 2).copied()
+}
+
 /// What data cleaning did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct CleanStats {
     pub input: usize,
     pub on_moving_objects: usize,
+    /// Points with no base-map point within `coverage_m`: what the fixed scanner never saw.
+    pub outside_fixed_view: usize,
 }
 
 /// Keeps the levelled mobile points that, placed by `initial`, are not on another moving
@@ -143,12 +176,19 @@ pub fn clean(
     let mut in_map = Vec::with_capacity(levelled.len());
     transform_into(initial, levelled, &mut in_map);
     out.clear();
-    let mut dropped = 0;
+    let (mut dropped, mut unseen) = (0, 0);
     for (p, q) in levelled.iter().zip(&in_map) {
+        let near_map = map.cloud().nearest(q).map(|(_, d2)| d2.sqrt());
         let moving = dynamic.nearest_within(q, s.clean_radius_m).is_some()
-            && map.cloud().nearest_within(q, s.dynamic_radius_m).is_none();
+            && near_map.is_none_or(|d| d > s.dynamic_radius_m);
+        // Why: a mobile point beyond the fixed scanner's view (outside its field, in a
+        // shadow) can only pair with the edge of what it saw, and the in-plane part of those
+        // pairs drags the registration along the floor towards that edge.
+        let outside = s.coverage_m > 0.0 && near_map.is_none_or(|d| d > s.coverage_m);
         if moving {
             dropped += 1;
+        } else if outside {
+            unseen += 1;
         } else {
             out.push(*p);
         }
@@ -156,6 +196,7 @@ pub fn clean(
     CleanStats {
         input: levelled.len(),
         on_moving_objects: dropped,
+        outside_fixed_view: unseen,
     }
 }
 

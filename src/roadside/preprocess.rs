@@ -3,7 +3,9 @@
 //! frames or loaded; the mobile frame cropped to its range and levelled with AHRS roll/pitch.
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
-use twinfuse_spatial::{BaseMap, BaseMapBuilder, GicpCloud, IndexedCloud, Point, VoxelGrid};
+use twinfuse_spatial::{
+    BaseMap, BaseMapBuilder, GicpCloud, GroundGrid, IndexedCloud, Point, VoxelGrid,
+};
 
 use crate::batch::PointBatch;
 use crate::time::Timestamp;
@@ -88,6 +90,8 @@ pub struct ReadyMap {
     /// the map lacks, and the map (N seconds of a non-repetitive scan) is the denser of the
     /// two. Building it once saves the per-frame covariance estimation of the target.
     pub target: GicpCloud,
+    /// The ground under the map, for telling newly seen floor from objects.
+    pub ground: Option<GroundGrid>,
 }
 
 pub enum BaseMapState {
@@ -112,7 +116,16 @@ impl BaseMapState {
 
     pub fn from_map(map: BaseMap, s: &StageSettings) -> Self {
         match GicpCloud::new(map.cloud().points(), &s.target_prep) {
-            Ok(target) => Self::Ready(Box::new(ReadyMap { map, target })),
+            Ok(target) => {
+                // 1 m cells, filled 5 cells into what the map never saw: a 1.6 m body seen
+                // from a 4 m mast shadows floor up to a few metres behind it.
+                let ground = GroundGrid::new(map.cloud().points(), 1.0, 5);
+                Self::Ready(Box::new(ReadyMap {
+                    map,
+                    target,
+                    ground,
+                }))
+            }
             Err(e) => Self::Failed(format!("base map unusable as G-ICP target: {e}")),
         }
     }
@@ -151,11 +164,23 @@ pub struct LevelledMobile {
     pub far: usize,
 }
 
-/// Crops `b` (vehicle frame) to `max_range_m` around the LiDAR and levels it with the roll
-/// and pitch of `q_enu_vehicle`.
+/// The probe's planar motion over a frame, for deskewing: forward speed along the vehicle's
+/// x axis and yaw rate.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Motion {
+    pub speed_mps: f64,
+    pub yaw_rate: f64,
+}
+
+/// Crops `b` (vehicle frame) to `max_range_m` around the LiDAR, moves every point to where
+/// the vehicle was at mid-frame with `motion`, and levels it with the roll and pitch of
+/// `q_enu_vehicle`. Why deskew: the probe covers 15 cm in one 100 ms frame at 1.5 m/s, and
+/// the non-repetitive pattern scans the floor and the walls at different moments, so the
+/// raw frame is bent enough to tilt the registration by tenths of a degree.
 pub fn level_mobile(
     b: &PointBatch,
     q_enu_vehicle: &UnitQuaternion<f64>,
+    motion: Motion,
     s: &StageSettings,
 ) -> LevelledMobile {
     let (roll, pitch, yaw) = q_enu_vehicle.euler_angles();
@@ -165,7 +190,9 @@ pub fn level_mobile(
     let r = level.to_rotation_matrix().into_inner();
     let mut points = Vec::with_capacity(b.len());
     let mut far = 0;
-    for ((&x, &y), &z) in b.x.iter().zip(&b.y).zip(&b.z) {
+    let mid_s = b.period_ns as f64 * 0.5e-9;
+    let times = b.t_rel_ns.iter().map(Some).chain(std::iter::repeat(None));
+    for (((&x, &y), &z), t_rel) in b.x.iter().zip(&b.y).zip(&b.z).zip(times) {
         let p = Vector3::new(f64::from(x), f64::from(y), f64::from(z));
         if !p.iter().all(|v| v.is_finite()) {
             continue;
@@ -174,7 +201,8 @@ pub fn level_mobile(
             far += 1;
             continue;
         }
-        let q = r * p;
+        let dt = t_rel.map_or(0.0, |&t| f64::from(t) * 1e-9 - mid_s);
+        let q = r * deskew(&p, dt, motion);
         points.push([q.x as f32, q.y as f32, q.z as f32]);
     }
     LevelledMobile {
@@ -184,6 +212,16 @@ pub fn level_mobile(
         input: b.len(),
         far,
     }
+}
+
+/// A point seen `dt` seconds after mid-frame, in the mid-frame vehicle frame: the vehicle
+/// has turned by yaw_rate dt and moved along the chord of its arc.
+fn deskew(p: &Vector3<f64>, dt: f64, m: Motion) -> Vector3<f64> {
+    let turn = m.yaw_rate * dt;
+    let (s, c) = turn.sin_cos();
+    let (hs, hc) = (0.5 * turn).sin_cos();
+    let d = m.speed_mps * dt;
+    Vector3::new(c * p.x - s * p.y + d * hc, s * p.x + c * p.y + d * hs, p.z)
 }
 
 /// map <- levelled vehicle for a vehicle at `position` heading `map_yaw`.

@@ -52,6 +52,12 @@ pub struct FramePoints {
     pub far: usize,
     pub levelled: usize,
     pub on_moving_objects: usize,
+    /// Dynamic points of the fixed frame dropped as newly seen ground before clustering.
+    #[serde(default)]
+    pub newly_seen_ground: usize,
+    /// Mobile points not registered because the fixed scanner never saw their place.
+    #[serde(default)]
+    pub outside_fixed_view: usize,
     /// Registered points near moving objects, the input of the time guarantee.
     pub time_points: usize,
     pub integrated_static: usize,
@@ -70,6 +76,10 @@ pub struct GuaranteeRecord {
     pub guaranteed: bool,
     /// Why not, naming the step ("identify: ...", "position: ...", "time: ...").
     pub reason: Option<String>,
+    /// Forward speed (m/s) and yaw rate (rad/s) the frame was deskewed with; `None`: not
+    /// deskewed (no GNSS track and AHRS yaw around the stamp).
+    #[serde(default)]
+    pub deskew: Option<[f64; 2]>,
     pub hint_position_m: Option<[f64; 3]>,
     pub identified_position_m: Option<[f64; 3]>,
     /// The LiDAR origin of the initial alignment (from the identification).
@@ -80,6 +90,17 @@ pub struct GuaranteeRecord {
     /// One-sigma of the LiDAR position per map axis, metres.
     pub position_sigma_m: Option<[f64; 3]>,
     pub inlier_ratio: Option<f64>,
+    /// The registration's smallest relative eigenvalue (the degeneracy check's measure) and
+    /// the direction it belongs to, guaranteed or not.
+    #[serde(default)]
+    pub min_relative_eigenvalue: Option<f64>,
+    #[serde(default)]
+    pub weakest_direction: Option<String>,
+    /// Directions the scene left open that the fixed scanner's view of the body gave
+    /// instead ("TranslationY": across the track from its side, with `body_across_sigma_m`;
+    /// "TranslationZ": height from its roof, with `body_top_sigma_m`).
+    #[serde(default)]
+    pub held_from_fixed_view: Vec<String>,
     pub gicp_iterations: Option<usize>,
     pub position_guaranteed: bool,
     pub position_reason: Option<String>,

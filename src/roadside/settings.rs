@@ -96,6 +96,18 @@ pub struct StageSettings {
     /// The probe body's length and width (metres), to place it from the faces seen.
     pub vehicle_footprint_m: [f64; 2],
     pub max_range_m: f32,
+    /// Dynamic points this close above the ground are not clustered (0: all are).
+    pub ground_clearance_m: f32,
+    /// Sigma of the fixed scanner's across-track view of the body in the registration (0:
+    /// not used).
+    pub body_across_sigma_m: f64,
+    /// Sigma of the roof's height seen by the fixed scanner, when it stands in for the
+    /// registration's height (0: never).
+    pub body_top_sigma_m: f64,
+    /// Height of the roof above the vehicle reference (body centre + half the height).
+    pub vehicle_top_m: f64,
+    /// Mobile points farther than this from the base map are not registered (0: all are).
+    pub coverage_m: f32,
     /// A mobile point within this of a dynamic fixed point, and not within
     /// `dynamic_radius_m` of the base map, is on another moving object.
     pub clean_radius_m: f32,
@@ -152,9 +164,18 @@ impl StageSettings {
         let (f, m) = (cfg.vehicle_size_min_fraction, cfg.vehicle_size_margin_m);
         let identifier = ProbeIdentifier {
             gate: cfg.identify_gate_m,
+            // Seen face-on (only the rear or only a side), the body is a plane: its smaller
+            // extent can be nil, but its larger is at least the narrowest face, the width
+            // (less the margin the sparse sampling of edges loses). A passer-by is narrower.
             size: ExpectedSize {
-                length: span(l, f, m),
-                width: span(w, f, m),
+                length: Span {
+                    min: (l * f).max(w - m),
+                    max: l + m,
+                },
+                width: Span {
+                    min: 0.0,
+                    max: w + m,
+                },
                 height: span(h, f, m),
             },
         };
@@ -197,6 +218,11 @@ impl StageSettings {
             body_centre: Vector3::from(cfg.body_centre_in_vehicle_m),
             vehicle_footprint_m: [f64::from(l), f64::from(w)],
             max_range_m: cfg.max_range_m,
+            ground_clearance_m: cfg.ground_clearance_m,
+            body_across_sigma_m: cfg.body_across_sigma_m,
+            body_top_sigma_m: cfg.body_top_sigma_m,
+            vehicle_top_m: cfg.body_centre_in_vehicle_m[2] + f64::from(h) / 2.0,
+            coverage_m: cfg.gicp.coverage_m,
             // The initial alignment is off by up to a metre (the fixed scanner sees one side
             // of the vehicle), so "near a moving object" needs that much slack.
             clean_radius_m: cfg.identify_gate_m.min(1.0),
