@@ -13,7 +13,8 @@
 //! 5. [`covariance`] and [`gicp`]: [`GicpCloud`] (downsampled, indexed, per-point
 //!    covariances) and [`Gicp::register`], whose [`Registration`] carries the transform,
 //!    its covariance, inliers, iterations, degeneracy and a [`PositionVerdict`].
-//! 6. [`timeguard`]: [`TimeGuarantee::evaluate`] over fixed frames at offsets -k..+k.
+//! 6. [`timeguard`]: [`TimeSettings::evaluate_with_body`] over fixed frames at offsets
+//!    -k..+k, from mobile points and the probe's body ([`obox`]: [`OrientedBox`]).
 //! 7. [`pcd`]: read and write PCD v0.7; [`synthetic`]: reproducible scenes for tests and
 //!    benches.
 //!
@@ -28,7 +29,7 @@
 //! let target = GicpCloud::new(fixed_and_map_points, &prep)?;            // per fixed frame
 //! let source = GicpCloud::new(mobile_points, &prep)?;
 //! let reg = gicp.register(&target, &source, &initial);                  // reg.verdict
-//! let time = time_settings.evaluate(&mobile_in_map, &fixed_window);     // time.verdict
+//! let time = time_settings.evaluate_with_body(&mobile, &fixed_window, Some(&body)); // verdict
 //! ```
 
 pub mod basemap;
@@ -38,6 +39,7 @@ pub mod covariance;
 pub mod degeneracy;
 pub mod gicp;
 pub mod identify;
+pub mod obox;
 pub mod pcd;
 mod se3;
 pub mod synthetic;
@@ -49,6 +51,7 @@ pub use cloud::{IndexedCloud, Point};
 pub use cluster::{Cluster, ClusterStats, EuclideanClustering};
 pub use gicp::{Gicp, GicpCloud, GicpPrep, PositionReason, PositionVerdict, Registration};
 pub use identify::{ExpectedSize, Identified, NotIdentified, ProbeIdentifier, Span};
-pub use timeguard::{TimeGuarantee, TimeReason, TimeSettings, TimeVerdict};
+pub use obox::OrientedBox;
+pub use timeguard::{BodyFrame, BodyWindow, TimeGuarantee, TimeReason, TimeSettings, TimeVerdict};
 
 pub use voxel::{VoxelGrid, VoxelStats};
