@@ -209,6 +209,70 @@ fn the_map_is_deterministic() {
     assert_eq!(strip(&a.records), strip(&b.records));
 }
 
+/// The street without passers-by: only the probe moves, so its body is what shows the time.
+fn body_only(clock_offset_ns: i64, speed: f64) -> impl Fn(Isometry3<f64>) -> RoadsideScene {
+    move |t| {
+        let mut s = RoadsideScene::street(t);
+        s.movers.clear();
+        s.clock_offset_ns = clock_offset_ns;
+        s.probe.velocity = [speed, 0.0];
+        s
+    }
+}
+
+#[test]
+fn the_probe_body_alone_gives_the_clock_offset() {
+    let r = roadside();
+    // 2 m/s, mobile clock 65 ms fast: the true time is 0.65 frames before the stamp.
+    let Run { records, scene, .. } = run(&r, body_only(65_000_000, 2.0), 3);
+    assert_eq!(records.len(), 3);
+    for rec in &records {
+        assert!(rec.position_guaranteed, "{rec:#?}");
+        assert!(rec.time_guaranteed, "{rec:#?}");
+        let err = (rec.time_offset_ns.unwrap() + scene.clock_offset_ns).abs();
+        let sigma = rec.time_sigma_ns.unwrap();
+        eprintln!(
+            "frame {}: offset {:.2} ms (true {:.2}), error {:.2} ms, sigma {:.2} ms, {} body and \
+             {} mobile points, heading normal {:?}",
+            rec.seq,
+            rec.time_offset_ns.unwrap() as f64 * 1e-6,
+            -scene.clock_offset_ns as f64 * 1e-6,
+            err as f64 * 1e-6,
+            sigma as f64 * 1e-6,
+            rec.points.time_body_points,
+            rec.points.time_points,
+            rec.time_heading_normal
+        );
+        assert!(rec.points.time_body_points > 0);
+        assert!(rec.time_heading_normal.is_some());
+        assert!(err < 20_000_000, "frame {}: time error {err} ns", rec.seq);
+        assert!(err <= 3 * sigma, "error {err} ns beyond 3 sigma {sigma} ns");
+        assert!(rec.guaranteed);
+    }
+}
+
+#[test]
+fn a_stationary_probe_alone_gives_no_time() {
+    let r = roadside();
+    let Run { records, .. } = run(&r, body_only(30_000_000, 0.0), 2);
+    assert_eq!(records.len(), 2);
+    for rec in &records {
+        assert!(rec.position_guaranteed, "{rec:#?}");
+        assert!(!rec.time_guaranteed, "{rec:#?}");
+        assert!(rec.points.time_body_points > 0);
+        let why = rec.reason.as_deref().unwrap_or("");
+        assert!(
+            why.starts_with("time: minimum not distinct")
+                || why.starts_with("time: RMSE minimum at"),
+            "{why}"
+        );
+        assert_eq!(
+            rec.points.integrated_static + rec.points.integrated_dynamic,
+            0
+        );
+    }
+}
+
 fn degenerate(patches: Vec<synthetic::Patch>) -> impl Fn(Isometry3<f64>) -> RoadsideScene {
     move |t| {
         let mut s = RoadsideScene::street(t);

@@ -159,6 +159,14 @@ pub struct RoadsideConfig {
     pub time_max_ratio: f64,
     #[serde(default = "default_time_iso")]
     pub time_min_isotropy: f64,
+    /// A fixed frame's dynamic point within this of the probe body (placed at the
+    /// registered pose) is a body point of the time guarantee.
+    #[serde(default = "default_time_body_gate")]
+    pub time_body_gate_m: f32,
+    /// The body enters the time guarantee when the mean over its points of (face normal .
+    /// heading)^2 is at least this: its motion along the heading is what shows the time.
+    #[serde(default = "default_time_heading_normal")]
+    pub time_min_heading_normal: f64,
     /// Added in quadrature to the time guarantee's statistical sigma (correlated points).
     #[serde(default = "default_time_floor")]
     pub time_sigma_floor_ms: f64,
@@ -207,6 +215,12 @@ fn default_time_ratio() -> f64 {
 }
 fn default_time_iso() -> f64 {
     twinfuse_spatial::TimeSettings::default().min_isotropy
+}
+fn default_time_body_gate() -> f32 {
+    twinfuse_spatial::TimeSettings::default().body_gate
+}
+fn default_time_heading_normal() -> f64 {
+    twinfuse_spatial::TimeSettings::default().min_heading_normal
 }
 fn default_time_floor() -> f64 {
     5.0
@@ -372,6 +386,10 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     }
     if !(0.0..=1.0).contains(&r.time_min_isotropy) {
         return Err((key("time_min_isotropy"), "must be in 0..=1".into()));
+    }
+    positive(f64::from(r.time_body_gate_m), "time_body_gate_m")?;
+    if !(0.0..=1.0).contains(&r.time_min_heading_normal) {
+        return Err((key("time_min_heading_normal"), "must be in 0..=1".into()));
     }
     if !(r.time_sigma_floor_ms.is_finite() && r.time_sigma_floor_ms >= 0.0) {
         return Err((key("time_sigma_floor_ms"), "must be >= 0".into()));

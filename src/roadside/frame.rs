@@ -150,6 +150,9 @@ impl RoadsideStage {
         buffers::transform_into(&registered.map_t_levelled, &lev.points, &mut in_map);
         let mut mobile_ds = Vec::new();
         self.mobile_grid.downsample(&in_map, &mut mobile_ds);
+        // The body where the registration puts it: map <- vehicle from map <- LiDAR.
+        let map_t_vehicle = registered.map_t_lidar * s.vehicle_t_lidar.inverse();
+        let body = timeguard::body_box(&map_t_vehicle, &s.body_centre, s.vehicle_size_m);
         let near = timeguard::near_moving(
             &mobile_ds,
             stamp,
@@ -157,10 +160,12 @@ impl RoadsideStage {
             s.time_k,
             &self.fixed,
             s.time.max_distance,
+            &body,
+            s.time.body_gate,
         );
-        rec.points.time_points = near.len();
         let time = timeguard::guarantee_time(
             &near,
+            body,
             stamp,
             self.period_ns,
             s.time_k,
@@ -172,8 +177,11 @@ impl RoadsideStage {
         let g = &time.guarantee;
         rec.time_offset_ns = Some(time.offset_ns);
         rec.time_sigma_ns = (time.sigma_ns < i64::MAX).then_some(time.sigma_ns);
+        rec.points.time_points = g.overlap;
+        rec.points.time_body_points = g.body_points;
         rec.time_ratio = Some(g.ratio);
-        rec.time_isotropy = Some(g.isotropy);
+        rec.time_isotropy = (g.overlap > 0).then_some(g.isotropy);
+        rec.time_heading_normal = g.heading_normal;
         rec.time_rmse_m = g.candidates.iter().map(|c| (c.offset, c.rmse)).collect();
         rec.time_reason = reasons::time(&g.verdict);
         rec.time_guaranteed = g.verdict == TimeVerdict::Guaranteed;

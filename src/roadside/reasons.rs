@@ -30,6 +30,10 @@ pub fn time(v: &TimeVerdict) -> Option<String> {
     };
     Some(match r {
         TimeReason::NoOverlap => "no overlap with any fixed frame of the window".into(),
+        TimeReason::NoBodyPoints { gate } => format!(
+            "no body points within {gate} m of the registered body in any fixed frame of the \
+             window, and no mobile point near a moving object"
+        ),
         TimeReason::MinimumAtEdge { offset } => {
             format!("RMSE minimum at the window's edge (offset {offset} frames)")
         }
@@ -39,5 +43,12 @@ pub fn time(v: &TimeVerdict) -> Option<String> {
         TimeReason::FeaturePoor { isotropy, required } => {
             format!("feature-poor scene: normal isotropy {isotropy:.3} < {required}")
         }
+        TimeReason::FeaturePoorAlongHeading {
+            heading_normal,
+            required,
+        } => format!(
+            "body feature-poor along its heading: mean (normal . heading)^2 {heading_normal:.3} \
+             < {required}, and no mobile point near a moving object"
+        ),
     })
 }

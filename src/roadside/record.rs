@@ -52,8 +52,13 @@ pub struct FramePoints {
     pub far: usize,
     pub levelled: usize,
     pub on_moving_objects: usize,
-    /// Registered points near moving objects, the input of the time guarantee.
+    /// Registered mobile points near moving objects that entered the time guarantee (in
+    /// the overlap of the fixed frames).
     pub time_points: usize,
+    /// Dynamic points of the window's fixed frames within the gate of the probe body at the
+    /// registered pose (over all frames), the time guarantee's other input.
+    #[serde(default)]
+    pub time_body_points: usize,
     pub integrated_static: usize,
     pub integrated_dynamic: usize,
 }
@@ -89,7 +94,11 @@ pub struct GuaranteeRecord {
     pub time_guaranteed: bool,
     pub time_reason: Option<String>,
     pub time_ratio: Option<f64>,
+    /// Normal isotropy of the mobile points' overlap; `None` when none was in it.
     pub time_isotropy: Option<f64>,
+    /// Mean over the body points of (face normal . heading)^2; `None` without body points.
+    #[serde(default)]
+    pub time_heading_normal: Option<f64>,
     /// RMSE (m) per fixed frame of the window, by offset.
     pub time_rmse_m: Vec<(i32, f64)>,
     pub guaranteed_stamp_tai_ns: Option<i64>,

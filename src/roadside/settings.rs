@@ -95,6 +95,9 @@ pub struct StageSettings {
     pub body_centre: Vector3<f64>,
     /// The probe body's length and width (metres), to place it from the faces seen.
     pub vehicle_footprint_m: [f64; 2],
+    /// The probe body's length, width and height (metres): the box of the time guarantee,
+    /// centred at `body_centre` in the vehicle frame.
+    pub vehicle_size_m: [f64; 3],
     pub max_range_m: f32,
     /// A mobile point within this of a dynamic fixed point, and not within
     /// `dynamic_radius_m` of the base map, is on another moving object.
@@ -170,6 +173,8 @@ impl StageSettings {
             max_distance: cfg.time_max_distance_m,
             max_ratio: cfg.time_max_ratio,
             min_isotropy: cfg.time_min_isotropy,
+            body_gate: cfg.time_body_gate_m,
+            min_heading_normal: cfg.time_min_heading_normal,
             ..TimeSettings::default()
         };
         let map = MapConfig {
@@ -196,6 +201,7 @@ impl StageSettings {
             identifier,
             body_centre: Vector3::from(cfg.body_centre_in_vehicle_m),
             vehicle_footprint_m: [f64::from(l), f64::from(w)],
+            vehicle_size_m: [f64::from(l), f64::from(w), f64::from(h)],
             max_range_m: cfg.max_range_m,
             // The initial alignment is off by up to a metre (the fixed scanner sees one side
             // of the vehicle), so "near a moving object" needs that much slack.

@@ -1,9 +1,13 @@
-//! The time guarantee of one mobile frame: its registered points near moving objects (they
-//! are what shows the time) against the fixed frames stamped at offsets -k..+k frame periods
-//! from its stamp; the offset and its sigma in nanoseconds.
+//! The time guarantee of one mobile frame: what shows the time, against the fixed frames
+//! stamped at offsets -k..+k frame periods from its stamp. That is the probe's own body,
+//! placed where the position guarantee says it was, against each frame's dynamic points, and
+//! the registered points near moving objects; the offset and its sigma in nanoseconds.
 
+use nalgebra::{Isometry3, Translation3};
 use twinfuse_spatial::timeguard::FixedFrame as WindowFrame;
-use twinfuse_spatial::{IndexedCloud, Point, TimeGuarantee, TimeSettings};
+use twinfuse_spatial::{
+    BodyFrame, BodyWindow, IndexedCloud, OrientedBox, Point, TimeGuarantee, TimeSettings,
+};
 
 use crate::time::Timestamp;
 
@@ -21,7 +25,11 @@ pub struct TimeResult {
 }
 
 /// The registered mobile points within `radius` of a dynamic point of any fixed frame of the
-/// window. Why only these: a static point's distance to the fixed frames is the same at
+/// window that is not on the probe's own `body` (within `body_gate` of it). Why not the
+/// body: the mobile scanner does not see its own body, so mobile points near it are the
+/// ground and scenery around the vehicle, static points that only dilute the curve (on the
+/// street without passers-by they were all the mobile points, with a normal isotropy of
+/// 0.016 that failed the feature test); the body enters as its own source. Why only these: a static point's distance to the fixed frames is the same at
 /// every offset up to sampling noise, so the static scene only adds a constant to every
 /// candidate's mean square and drowns the minimum (on the street scene of the tests the
 /// ratio test saw 0.97 with the whole cloud). With nothing moving near the probe the time
@@ -33,12 +41,20 @@ pub fn near_moving(
     k: u32,
     fixed: &FixedFrames,
     radius: f32,
+    body: &OrientedBox,
+    body_gate: f32,
 ) -> Vec<Point> {
     let k = i64::from(k);
+    let gate = f64::from(body_gate);
     let mut moving = Vec::new();
     for o in -k..=k {
         if let Some(f) = fixed.at(stamp.saturating_add_ns(o * period_ns)) {
-            moving.extend(f.dynamic_points());
+            // A NaN distance fails the comparison: non-finite points are left out.
+            moving.extend(
+                f.dynamic_points()
+                    .into_iter()
+                    .filter(|p| body.surface_distance(p).distance > gate),
+            );
         }
     }
     let moving = IndexedCloud::new(moving);
@@ -49,9 +65,22 @@ pub fn near_moving(
         .collect()
 }
 
-/// Runs the time guarantee for a mobile frame stamped `stamp`.
+/// The probe body as a box in the map frame: `size` (length along the vehicle's x, width,
+/// height) centred at `body_centre` in the vehicle frame of `map_t_vehicle`.
+pub fn body_box(
+    map_t_vehicle: &Isometry3<f64>,
+    body_centre: &nalgebra::Vector3<f64>,
+    size: [f64; 3],
+) -> OrientedBox {
+    OrientedBox::new(map_t_vehicle * Translation3::from(*body_centre), size)
+}
+
+/// Runs the time guarantee for a mobile frame stamped `stamp`, with the probe `body` where
+/// the registration put it.
+#[allow(clippy::too_many_arguments)]
 pub fn guarantee_time(
     mobile_in_map: &[Point],
+    body: OrientedBox,
     stamp: Timestamp,
     period_ns: i64,
     k: u32,
@@ -60,16 +89,35 @@ pub fn guarantee_time(
     sigma_floor_ns: f64,
 ) -> TimeResult {
     let k = k as i32;
-    let window: Vec<WindowFrame<'_>> = (-k..=k)
+    let in_window: Vec<(i32, &super::buffers::FixedFrame)> = (-k..=k)
         .filter_map(|o| {
             let t = stamp.saturating_add_ns(i64::from(o) * period_ns);
-            fixed.at(t).map(|f| WindowFrame {
-                offset: o,
-                cloud: &f.cloud,
-            })
+            fixed.at(t).map(|f| (o, f))
         })
         .collect();
-    let guarantee = settings.evaluate(mobile_in_map, &window);
+    let window: Vec<WindowFrame<'_>> = in_window
+        .iter()
+        .map(|&(offset, f)| WindowFrame {
+            offset,
+            cloud: &f.cloud,
+        })
+        .collect();
+    let dynamic: Vec<(i32, Vec<Point>)> = in_window
+        .iter()
+        .map(|&(o, f)| (o, f.dynamic_points()))
+        .collect();
+    let body_frames: Vec<BodyFrame<'_>> = dynamic
+        .iter()
+        .map(|(offset, d)| BodyFrame {
+            offset: *offset,
+            dynamic: d,
+        })
+        .collect();
+    let body = BodyWindow {
+        body,
+        frames: &body_frames,
+    };
+    let guarantee = settings.evaluate_with_body(mobile_in_map, &window, Some(&body));
     let period = period_ns as f64;
     let offset_ns = (guarantee.offset_frames * period).round() as i64;
     let stat = guarantee.offset_sigma_frames * period;
