@@ -256,3 +256,27 @@ fn passers_by_and_the_body_pool_into_one_curve() {
     assert!((pooled.offset_frames - true_offset).abs() < 0.1);
     assert!(pooled.offset_sigma_frames < mobile_only.offset_sigma_frames);
 }
+
+#[test]
+fn a_body_placed_off_where_the_scanner_saw_it_does_not_fit() {
+    let probe = Probe {
+        start: [0.0, 0.0],
+        yaw: 20f64.to_radians(),
+        speed: M_PER_FRAME,
+    };
+    let frames = fixed_frames(&probe, CORNER);
+    // The registration slid 0.5 m across the heading (20 deg: across is (-sin, cos)).
+    let (s, c) = 20f64.to_radians().sin_cos();
+    let g = evaluate(&frames, probe.body(0.3, [-0.5 * s, 0.5 * c, 0.0]));
+    eprintln!("slid: body rmse {:?}, {:?}", g.body_rmse, g.verdict);
+    assert!(
+        matches!(
+            g.verdict,
+            TimeVerdict::NotGuaranteed(TimeReason::BodyMisfit { .. })
+        ),
+        "{:?}",
+        g.verdict
+    );
+    let ok = evaluate(&frames, probe.body(0.3, [0.0; 3]));
+    assert!(ok.body_rmse.unwrap() < TimeSettings::default().max_body_rmse);
+}

@@ -167,6 +167,9 @@ pub struct RoadsideConfig {
     /// heading)^2 is at least this: its motion along the heading is what shows the time.
     #[serde(default = "default_time_heading_normal")]
     pub time_min_heading_normal: f64,
+    /// The body's RMSE at the best offset at most this (m), or the time is not guaranteed.
+    #[serde(default = "default_time_body_rmse")]
+    pub time_max_body_rmse_m: f64,
     /// Added in quadrature to the time guarantee's statistical sigma (correlated points).
     #[serde(default = "default_time_floor")]
     pub time_sigma_floor_ms: f64,
@@ -221,6 +224,9 @@ fn default_time_body_gate() -> f32 {
 }
 fn default_time_heading_normal() -> f64 {
     twinfuse_spatial::TimeSettings::default().min_heading_normal
+}
+fn default_time_body_rmse() -> f64 {
+    twinfuse_spatial::TimeSettings::default().max_body_rmse
 }
 fn default_time_floor() -> f64 {
     5.0
@@ -388,6 +394,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
         return Err((key("time_min_isotropy"), "must be in 0..=1".into()));
     }
     positive(f64::from(r.time_body_gate_m), "time_body_gate_m")?;
+    positive(r.time_max_body_rmse_m, "time_max_body_rmse_m")?;
     if !(0.0..=1.0).contains(&r.time_min_heading_normal) {
         return Err((key("time_min_heading_normal"), "must be in 0..=1".into()));
     }

@@ -182,6 +182,7 @@ impl RoadsideStage {
         rec.time_ratio = Some(g.ratio);
         rec.time_isotropy = (g.overlap > 0).then_some(g.isotropy);
         rec.time_heading_normal = g.heading_normal;
+        rec.time_body_rmse_m = g.body_rmse;
         rec.time_rmse_m = g.candidates.iter().map(|c| (c.offset, c.rmse)).collect();
         rec.time_reason = reasons::time(&g.verdict);
         rec.time_guaranteed = g.verdict == TimeVerdict::Guaranteed;

@@ -43,6 +43,10 @@ pub fn time(v: &TimeVerdict) -> Option<String> {
         TimeReason::FeaturePoor { isotropy, required } => {
             format!("feature-poor scene: normal isotropy {isotropy:.3} < {required}")
         }
+        TimeReason::BodyMisfit { rmse, required } => format!(
+            "body misfit: at the best offset the body points lie {rmse:.3} m RMS from the body \
+             at the registered pose > {required}"
+        ),
         TimeReason::FeaturePoorAlongHeading {
             heading_normal,
             required,

@@ -99,6 +99,9 @@ pub struct GuaranteeRecord {
     /// Mean over the body points of (face normal . heading)^2; `None` without body points.
     #[serde(default)]
     pub time_heading_normal: Option<f64>,
+    /// RMSE (m) of the body points at the best offset; `None` when the body did not enter.
+    #[serde(default)]
+    pub time_body_rmse_m: Option<f64>,
     /// RMSE (m) per fixed frame of the window, by offset.
     pub time_rmse_m: Vec<(i32, f64)>,
     pub guaranteed_stamp_tai_ns: Option<i64>,

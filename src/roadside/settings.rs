@@ -175,6 +175,7 @@ impl StageSettings {
             min_isotropy: cfg.time_min_isotropy,
             body_gate: cfg.time_body_gate_m,
             min_heading_normal: cfg.time_min_heading_normal,
+            max_body_rmse: cfg.time_max_body_rmse_m,
             ..TimeSettings::default()
         };
         let map = MapConfig {

@@ -59,6 +59,9 @@ pub struct TimeSettings {
     /// Body feature test: mean over the window's body points of (face normal . heading)^2
     /// at least this, or the body is left out of the curve.
     pub min_heading_normal: f64,
+    /// Body fit: RMSE (m) of the body points at the best offset at most this, or the
+    /// registered pose disagrees with where the fixed scanner saw the body.
+    pub max_body_rmse: f64,
 }
 
 impl Default for TimeSettings {
@@ -72,6 +75,9 @@ impl Default for TimeSettings {
             feature_samples: 2000,
             body_gate: 1.0,
             min_heading_normal: 0.05,
+            // About a frame's travel at 1.5 m/s: a body seen where the box is lies within
+            // noise and one frame's smear of its faces.
+            max_body_rmse: 0.15,
         }
     }
 }
@@ -108,6 +114,9 @@ pub enum TimeReason {
     /// heading (the body's displacement along its motion, which is what shows the time, is
     /// barely seen), and no mobile point was in the overlap to go on without it.
     FeaturePoorAlongHeading { heading_normal: f64, required: f64 },
+    /// At the best offset the body points lie farther from the body box than a body seen
+    /// where the registration put it would: the position and the fixed scanner disagree.
+    BodyMisfit { rmse: f64, required: f64 },
 }
 
 /// The time guarantee's verdict.
@@ -142,6 +151,8 @@ pub struct TimeGuarantee {
     /// normals over the overlap (1 = normals in all directions, 0 = none along some axis).
     /// 0 when no mobile point was in the overlap.
     pub isotropy: f64,
+    /// RMSE (m) of the body points at the best offset, when the body entered the curve.
+    pub body_rmse: Option<f64>,
     /// Mean over the window's body points of (face normal . heading)^2; `None` without
     /// body points. Below `min_heading_normal` the body is left out of the curve.
     pub heading_normal: Option<f64>,
@@ -255,6 +266,7 @@ impl TimeSettings {
             ratio: 1.0,
             isotropy: 0.0,
             heading_normal,
+            body_rmse: None,
             verdict: TimeVerdict::NotGuaranteed(match (body, heading_normal) {
                 (Some(_), Some(h)) if body_poor => TimeReason::FeaturePoorAlongHeading {
                     heading_normal: h,
@@ -273,6 +285,11 @@ impl TimeSettings {
         out.ratio = fit.ratio;
         out.offset_frames = fit.offset_frames();
         out.offset_sigma_frames = fit.sigma_frames;
+        out.body_rmse = offsets
+            .iter()
+            .zip(&body_scores)
+            .find(|(o, s)| **o == fit.best && s.sums.n > 0 && !body_poor)
+            .map(|(_, s)| (s.sums.sum / s.sums.n as f64).sqrt());
         let best_cloud = frames
             .iter()
             .find(|f| f.offset == fit.best)
@@ -288,6 +305,13 @@ impl TimeSettings {
             TimeVerdict::NotGuaranteed(TimeReason::NotDistinct {
                 ratio: out.ratio,
                 required: self.max_ratio,
+            })
+        } else if let Some(rmse) = out.body_rmse
+            && rmse > self.max_body_rmse
+        {
+            TimeVerdict::NotGuaranteed(TimeReason::BodyMisfit {
+                rmse,
+                required: self.max_body_rmse,
             })
         } else if overlap > 0 && out.isotropy < self.min_isotropy {
             TimeVerdict::NotGuaranteed(TimeReason::FeaturePoor {
