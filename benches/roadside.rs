@@ -236,23 +236,20 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     });
     g.bench_function("time_guarantee", |b| {
         b.iter(|| {
-            let near = timeguard::near_moving(
-                &mobile_ds,
-                stamp,
-                s.scene.period_ns,
-                k,
-                &frames,
-                settings.time.max_distance,
+            let map_t_vehicle = reg.map_t_lidar * settings.vehicle_t_lidar.inverse();
+            let body = timeguard::body_box(
+                &map_t_vehicle,
+                &settings.body_centre,
+                settings.vehicle_size_m,
             );
-            timeguard::guarantee_time(
-                &near,
-                stamp,
-                s.scene.period_ns,
-                k,
-                &frames,
-                &settings.time,
-                settings.time_sigma_floor_ns,
-            )
+            let window = timeguard::TimeWindow::new(stamp, s.scene.period_ns, k, &frames);
+            let near = window.near_moving(
+                &mobile_ds,
+                settings.time.max_distance,
+                &body,
+                settings.time.body_gate,
+            );
+            window.guarantee(&near, body, &settings.time, settings.time_sigma_floor_ns)
         })
     });
     g.bench_function("integrate", |b| {

@@ -153,26 +153,9 @@ impl RoadsideStage {
         // The body where the registration puts it: map <- vehicle from map <- LiDAR.
         let map_t_vehicle = registered.map_t_lidar * s.vehicle_t_lidar.inverse();
         let body = timeguard::body_box(&map_t_vehicle, &s.body_centre, s.vehicle_size_m);
-        let near = timeguard::near_moving(
-            &mobile_ds,
-            stamp,
-            self.period_ns,
-            s.time_k,
-            &self.fixed,
-            s.time.max_distance,
-            &body,
-            s.time.body_gate,
-        );
-        let time = timeguard::guarantee_time(
-            &near,
-            body,
-            stamp,
-            self.period_ns,
-            s.time_k,
-            &self.fixed,
-            &s.time,
-            s.time_sigma_floor_ns,
-        );
+        let window = timeguard::TimeWindow::new(stamp, self.period_ns, s.time_k, &self.fixed);
+        let near = window.near_moving(&mobile_ds, s.time.max_distance, &body, s.time.body_gate);
+        let time = window.guarantee(&near, body, &s.time, s.time_sigma_floor_ns);
         rec.cpu.time_us = lap.lap_ns() as f64 * 1e-3;
         let g = &time.guarantee;
         rec.time_offset_ns = Some(time.offset_ns);

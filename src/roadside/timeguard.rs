@@ -11,7 +11,7 @@ use twinfuse_spatial::{
 
 use crate::time::Timestamp;
 
-use super::buffers::FixedFrames;
+use super::buffers::{FixedFrame, FixedFrames};
 
 /// The guarantee in the daemon's units.
 pub struct TimeResult {
@@ -24,45 +24,108 @@ pub struct TimeResult {
     pub frames: usize,
 }
 
-/// The registered mobile points within `radius` of a dynamic point of any fixed frame of the
-/// window that is not on the probe's own `body` (within `body_gate` of it). Why not the
-/// body: the mobile scanner does not see its own body, so mobile points near it are the
-/// ground and scenery around the vehicle, static points that only dilute the curve (on the
-/// street without passers-by they were all the mobile points, with a normal isotropy of
-/// 0.016 that failed the feature test); the body enters as its own source. Why only these: a static point's distance to the fixed frames is the same at
-/// every offset up to sampling noise, so the static scene only adds a constant to every
-/// candidate's mean square and drowns the minimum (on the street scene of the tests the
-/// ratio test saw 0.97 with the whole cloud). With nothing moving near the probe the time
-/// is unobservable, and the empty selection says so ("no overlap").
-pub fn near_moving(
-    mobile_in_map: &[Point],
-    stamp: Timestamp,
+/// The fixed frames stamped at offsets -k..+k frame periods from a mobile stamp that are
+/// there, with their dynamic points (taken once for both uses below).
+pub struct TimeWindow<'a> {
     period_ns: i64,
-    k: u32,
-    fixed: &FixedFrames,
-    radius: f32,
-    body: &OrientedBox,
-    body_gate: f32,
-) -> Vec<Point> {
-    let k = i64::from(k);
-    let gate = f64::from(body_gate);
-    let mut moving = Vec::new();
-    for o in -k..=k {
-        if let Some(f) = fixed.at(stamp.saturating_add_ns(o * period_ns)) {
-            // A NaN distance fails the comparison: non-finite points are left out.
-            moving.extend(
-                f.dynamic_points()
-                    .into_iter()
-                    .filter(|p| body.surface_distance(p).distance > gate),
-            );
+    frames: Vec<(i32, &'a FixedFrame)>,
+    dynamic: Vec<Vec<Point>>,
+}
+
+impl<'a> TimeWindow<'a> {
+    pub fn new(stamp: Timestamp, period_ns: i64, k: u32, fixed: &'a FixedFrames) -> Self {
+        let k = k as i32;
+        let frames: Vec<(i32, &FixedFrame)> = (-k..=k)
+            .filter_map(|o| {
+                let t = stamp.saturating_add_ns(i64::from(o) * period_ns);
+                fixed.at(t).map(|f| (o, f))
+            })
+            .collect();
+        let dynamic = frames.iter().map(|(_, f)| f.dynamic_points()).collect();
+        Self {
+            period_ns,
+            frames,
+            dynamic,
         }
     }
-    let moving = IndexedCloud::new(moving);
-    mobile_in_map
-        .iter()
-        .filter(|p| moving.nearest_within(p, radius).is_some())
-        .copied()
-        .collect()
+
+    /// The registered mobile points within `radius` of a dynamic point of any frame of the
+    /// window that is not on the probe's own `body` (within `body_gate` of it). Why not the
+    /// body: the mobile scanner does not see its own body, so mobile points near it are the
+    /// ground and scenery around the vehicle, static points that only dilute the curve (on
+    /// the street without passers-by they were all the mobile points, with a normal
+    /// isotropy of 0.016 that failed the feature test); the body enters as its own source.
+    /// Why only these: a static point's distance to the fixed frames is the same at every
+    /// offset up to sampling noise, so the static scene only adds a constant to every
+    /// candidate's mean square and drowns the minimum (on the street scene of the tests the
+    /// ratio test saw 0.97 with the whole cloud).
+    pub fn near_moving(
+        &self,
+        mobile_in_map: &[Point],
+        radius: f32,
+        body: &OrientedBox,
+        body_gate: f32,
+    ) -> Vec<Point> {
+        let gate = f64::from(body_gate);
+        // A NaN distance fails the comparison: non-finite points are left out.
+        let moving: Vec<Point> = self
+            .dynamic
+            .iter()
+            .flatten()
+            .filter(|p| body.surface_distance(p).distance > gate)
+            .copied()
+            .collect();
+        let moving = IndexedCloud::new(moving);
+        mobile_in_map
+            .iter()
+            .filter(|p| moving.nearest_within(p, radius).is_some())
+            .copied()
+            .collect()
+    }
+
+    /// Runs the time guarantee of `mobile_in_map` (points near other moving objects) and the
+    /// probe `body` where the registration put it.
+    pub fn guarantee(
+        &self,
+        mobile_in_map: &[Point],
+        body: OrientedBox,
+        settings: &TimeSettings,
+        sigma_floor_ns: f64,
+    ) -> TimeResult {
+        let window: Vec<WindowFrame<'_>> = self
+            .frames
+            .iter()
+            .map(|&(offset, f)| WindowFrame {
+                offset,
+                cloud: &f.cloud,
+            })
+            .collect();
+        let body_frames: Vec<BodyFrame<'_>> = self
+            .frames
+            .iter()
+            .zip(&self.dynamic)
+            .map(|(&(offset, _), d)| BodyFrame { offset, dynamic: d })
+            .collect();
+        let body = BodyWindow {
+            body,
+            frames: &body_frames,
+        };
+        let guarantee = settings.evaluate_with_body(mobile_in_map, &window, Some(&body));
+        let period = self.period_ns as f64;
+        let offset_ns = (guarantee.offset_frames * period).round() as i64;
+        let stat = guarantee.offset_sigma_frames * period;
+        let sigma = (stat * stat + sigma_floor_ns * sigma_floor_ns).sqrt();
+        TimeResult {
+            frames: window.len(),
+            offset_ns,
+            sigma_ns: if sigma.is_finite() {
+                sigma.round() as i64
+            } else {
+                i64::MAX
+            },
+            guarantee,
+        }
+    }
 }
 
 /// The probe body as a box in the map frame: `size` (length along the vehicle's x, width,
@@ -73,63 +136,4 @@ pub fn body_box(
     size: [f64; 3],
 ) -> OrientedBox {
     OrientedBox::new(map_t_vehicle * Translation3::from(*body_centre), size)
-}
-
-/// Runs the time guarantee for a mobile frame stamped `stamp`, with the probe `body` where
-/// the registration put it.
-#[allow(clippy::too_many_arguments)]
-pub fn guarantee_time(
-    mobile_in_map: &[Point],
-    body: OrientedBox,
-    stamp: Timestamp,
-    period_ns: i64,
-    k: u32,
-    fixed: &FixedFrames,
-    settings: &TimeSettings,
-    sigma_floor_ns: f64,
-) -> TimeResult {
-    let k = k as i32;
-    let in_window: Vec<(i32, &super::buffers::FixedFrame)> = (-k..=k)
-        .filter_map(|o| {
-            let t = stamp.saturating_add_ns(i64::from(o) * period_ns);
-            fixed.at(t).map(|f| (o, f))
-        })
-        .collect();
-    let window: Vec<WindowFrame<'_>> = in_window
-        .iter()
-        .map(|&(offset, f)| WindowFrame {
-            offset,
-            cloud: &f.cloud,
-        })
-        .collect();
-    let dynamic: Vec<(i32, Vec<Point>)> = in_window
-        .iter()
-        .map(|&(o, f)| (o, f.dynamic_points()))
-        .collect();
-    let body_frames: Vec<BodyFrame<'_>> = dynamic
-        .iter()
-        .map(|(offset, d)| BodyFrame {
-            offset: *offset,
-            dynamic: d,
-        })
-        .collect();
-    let body = BodyWindow {
-        body,
-        frames: &body_frames,
-    };
-    let guarantee = settings.evaluate_with_body(mobile_in_map, &window, Some(&body));
-    let period = period_ns as f64;
-    let offset_ns = (guarantee.offset_frames * period).round() as i64;
-    let stat = guarantee.offset_sigma_frames * period;
-    let sigma = (stat * stat + sigma_floor_ns * sigma_floor_ns).sqrt();
-    TimeResult {
-        frames: window.len(),
-        offset_ns,
-        sigma_ns: if sigma.is_finite() {
-            sigma.round() as i64
-        } else {
-            i64::MAX
-        },
-        guarantee,
-    }
 }

@@ -53,8 +53,9 @@ pub fn score(body: &OrientedBox, dynamic: &[Point], gate: f32, max_distance: f32
     let max_sq = f64::from(max_distance).powi(2);
     let mut out = BodyScore::default();
     for p in dynamic {
-        // NaN fails this comparison too.
-        if !(body.surface_distance(p).distance <= gate) {
+        let d = body.surface_distance(p).distance;
+        // A NaN distance (non-finite point) is not within the gate either.
+        if d.is_nan() || d > gate {
             continue;
         }
         let s = body.face_plane_distance(p);
