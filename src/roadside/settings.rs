@@ -95,6 +95,9 @@ pub struct StageSettings {
     pub body_centre: Vector3<f64>,
     /// The probe body's length and width (metres), to place it from the faces seen.
     pub vehicle_footprint_m: [f64; 2],
+    /// The probe body's length, width and height (metres): the box of the time guarantee,
+    /// centred at `body_centre` in the vehicle frame.
+    pub vehicle_size_m: [f64; 3],
     pub max_range_m: f32,
     /// Dynamic points this close above the ground are not clustered (0: all are).
     pub ground_clearance_m: f32,
@@ -191,6 +194,9 @@ impl StageSettings {
             max_distance: cfg.time_max_distance_m,
             max_ratio: cfg.time_max_ratio,
             min_isotropy: cfg.time_min_isotropy,
+            body_gate: cfg.time_body_gate_m,
+            min_heading_normal: cfg.time_min_heading_normal,
+            max_body_rmse: cfg.time_max_body_rmse_m,
             ..TimeSettings::default()
         };
         let map = MapConfig {
@@ -217,6 +223,7 @@ impl StageSettings {
             identifier,
             body_centre: Vector3::from(cfg.body_centre_in_vehicle_m),
             vehicle_footprint_m: [f64::from(l), f64::from(w)],
+            vehicle_size_m: [f64::from(l), f64::from(w), f64::from(h)],
             max_range_m: cfg.max_range_m,
             ground_clearance_m: cfg.ground_clearance_m,
             body_across_sigma_m: cfg.body_across_sigma_m,
