@@ -234,7 +234,7 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
                 &settings.body_centre,
                 settings.vehicle_size_m,
             );
-            let window = timeguard::TimeWindow::new(stamp, s.scene.period_ns, k, &frames);
+            let window = timeguard::TimeWindow::new(stamp, s.scene.period_ns, k, &frames, None);
             let near = window.near_moving(
                 &mobile_ds,
                 settings.time.max_distance,

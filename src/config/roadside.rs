@@ -199,6 +199,11 @@ pub struct RoadsideConfig {
     /// Added in quadrature to the time guarantee's statistical sigma (correlated points).
     #[serde(default = "default_time_floor")]
     pub time_sigma_floor_ms: f64,
+    /// The registration's along-track error (one sigma, metres) that the time sigma takes
+    /// in: at speed v it is a time error of this / v. The default is the mean position
+    /// residual measured after registration on the scenario (docs/PERFORMANCE.md).
+    #[serde(default = "default_time_position_sigma")]
+    pub time_position_sigma_m: f64,
     /// The stated uncertainty of the mobile stamps before the guarantee.
     #[serde(default = "default_mobile_sigma")]
     pub mobile_clock_sigma_ms: f64,
@@ -262,6 +267,9 @@ fn default_time_heading_normal() -> f64 {
 }
 fn default_time_body_rmse() -> f64 {
     twinfuse_spatial::TimeSettings::default().max_body_rmse
+}
+fn default_time_position_sigma() -> f64 {
+    0.015
 }
 fn default_time_floor() -> f64 {
     5.0
@@ -446,6 +454,9 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     positive(r.time_max_body_rmse_m, "time_max_body_rmse_m")?;
     if !(0.0..=1.0).contains(&r.time_min_heading_normal) {
         return Err((key("time_min_heading_normal"), "must be in 0..=1".into()));
+    }
+    if !(r.time_position_sigma_m.is_finite() && r.time_position_sigma_m >= 0.0) {
+        return Err((key("time_position_sigma_m"), "must be >= 0".into()));
     }
     if !(r.time_sigma_floor_ms.is_finite() && r.time_sigma_floor_ms >= 0.0) {
         return Err((key("time_sigma_floor_ms"), "must be >= 0".into()));

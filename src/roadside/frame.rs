@@ -166,9 +166,20 @@ impl RoadsideStage {
         // The body where the registration puts it: map <- vehicle from map <- LiDAR.
         let map_t_vehicle = registered.map_t_lidar * s.vehicle_t_lidar.inverse();
         let body = timeguard::body_box(&map_t_vehicle, &s.body_centre, s.vehicle_size_m);
-        let window = timeguard::TimeWindow::new(stamp, self.period_ns, s.time_k, &self.fixed);
+        let ground = ready.ground.as_ref().map(|g| (g, s.ground_clearance_m));
+        let window =
+            timeguard::TimeWindow::new(stamp, self.period_ns, s.time_k, &self.fixed, ground);
         let near = window.near_moving(&mobile_ds, s.time.max_distance, &body, s.time.body_gate);
-        let time = window.guarantee(&near, body, &s.time, s.time_sigma_floor_ns);
+        // The along-track position error is a time error of that over the speed; a probe
+        // too slow to show the time gets an infinite sigma (the ratio test refuses it too).
+        let speed = motion.map_or(0.0, |m| m.speed_mps.abs());
+        let from_position_ns = if speed > 0.05 {
+            s.time_position_sigma_m / speed * 1e9
+        } else {
+            f64::INFINITY
+        };
+        let floor = s.time_sigma_floor_ns.hypot(from_position_ns);
+        let time = window.guarantee(&near, body, &s.time, floor);
         rec.cpu.time_us = lap.lap_ns() as f64 * 1e-3;
         let g = &time.guarantee;
         rec.time_offset_ns = Some(time.offset_ns);
@@ -182,6 +193,12 @@ impl RoadsideStage {
         rec.time_rmse_m = g.candidates.iter().map(|c| (c.offset, c.rmse)).collect();
         rec.time_reason = reasons::time(&g.verdict);
         rec.time_guaranteed = g.verdict == TimeVerdict::Guaranteed;
+        if rec.time_guaranteed && rec.time_sigma_ns.is_none() {
+            // No speed to turn the position's error into time: a time without a sigma is
+            // not a guarantee.
+            rec.time_guaranteed = false;
+            rec.time_reason = Some("no speed around the stamp to bound the time's error".into());
+        }
         if !rec.time_guaranteed {
             self.stats.time_not_guaranteed += 1;
             return Err(format!(

@@ -54,5 +54,11 @@ pub fn time(v: &TimeVerdict) -> Option<String> {
             "body feature-poor along its heading: mean (normal . heading)^2 {heading_normal:.3} \
              < {required}, and no mobile point near a moving object"
         ),
+        TimeReason::SourcesDisagree {
+            body_frames,
+            mobile_frames,
+        } => format!(
+            "the body and the passers-by disagree: offsets {body_frames:.2} and              {mobile_frames:.2} frames"
+        ),
     })
 }

@@ -121,6 +121,7 @@ pub struct StageSettings {
     pub time: TimeSettings,
     pub time_k: u32,
     pub time_sigma_floor_ns: f64,
+    pub time_position_sigma_m: f64,
     pub mobile_clock_sigma_ns: i64,
     pub map: MapConfig,
     /// Largest |nav time - mobile stamp| for a fix or attitude to be used.
@@ -244,6 +245,7 @@ impl StageSettings {
             time,
             time_k: cfg.time_k_for(period_ns),
             time_sigma_floor_ns: cfg.time_sigma_floor_ms * 1e6,
+            time_position_sigma_m: cfg.time_position_sigma_m,
             mobile_clock_sigma_ns: (cfg.mobile_clock_sigma_ms * 1e6) as i64,
             map,
             nav_max_age_ns: 500_000_000,

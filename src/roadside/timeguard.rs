@@ -6,7 +6,8 @@
 use nalgebra::{Isometry3, Translation3};
 use twinfuse_spatial::timeguard::FixedFrame as WindowFrame;
 use twinfuse_spatial::{
-    BodyFrame, BodyWindow, IndexedCloud, OrientedBox, Point, TimeGuarantee, TimeSettings,
+    BodyFrame, BodyWindow, GroundGrid, IndexedCloud, OrientedBox, Point, TimeGuarantee,
+    TimeSettings,
 };
 
 use crate::time::Timestamp;
@@ -33,7 +34,18 @@ pub struct TimeWindow<'a> {
 }
 
 impl<'a> TimeWindow<'a> {
-    pub fn new(stamp: Timestamp, period_ns: i64, k: u32, fixed: &'a FixedFrames) -> Self {
+    /// `ground`: the base map's ground and the clearance under which a dynamic point is
+    /// newly seen floor, not a moving object. Why drop it: floor a vehicle shadowed while the
+    /// base map was built is "dynamic" for metres around the probe; it is static, so it
+    /// only dilutes the curve (on the scenario, hundreds of mobile points near it flattened
+    /// the minimum into false guarantees).
+    pub fn new(
+        stamp: Timestamp,
+        period_ns: i64,
+        k: u32,
+        fixed: &'a FixedFrames,
+        ground: Option<(&GroundGrid, f32)>,
+    ) -> Self {
         let k = k as i32;
         let frames: Vec<(i32, &FixedFrame)> = (-k..=k)
             .filter_map(|o| {
@@ -41,7 +53,16 @@ impl<'a> TimeWindow<'a> {
                 fixed.at(t).map(|f| (o, f))
             })
             .collect();
-        let dynamic = frames.iter().map(|(_, f)| f.dynamic_points()).collect();
+        let dynamic = frames
+            .iter()
+            .map(|(_, f)| {
+                let mut d = f.dynamic_points();
+                if let Some((g, clearance)) = ground.filter(|(_, c)| *c > 0.0) {
+                    d.retain(|p| !g.is_ground(p, clearance));
+                }
+                d
+            })
+            .collect();
         Self {
             period_ns,
             frames,
@@ -110,7 +131,7 @@ impl<'a> TimeWindow<'a> {
             body,
             frames: &body_frames,
         };
-        let guarantee = settings.evaluate_with_body(mobile_in_map, &window, Some(&body));
+        let guarantee = settings.evaluate_sources(mobile_in_map, &window, Some(&body));
         let period = self.period_ns as f64;
         let offset_ns = (guarantee.offset_frames * period).round() as i64;
         let stat = guarantee.offset_sigma_frames * period;

@@ -4,18 +4,16 @@
 //! neighbours refines it below one frame period. It is guaranteed only when that minimum is
 //! distinct (ratio test) and what was compared can show the time (feature tests).
 //!
-//! Two sources of squared distances pool into one curve ([`curve`]):
+//! Two sources of squared distances, each analysed as a curve ([`curve`]):
 //! - mobile points near moving objects against each fixed frame's nearest neighbours;
 //! - the probe's own body ([`body`]): each fixed frame's dynamic points near the body box
 //!   placed at the registered pose, by their distance to the box's surface.
 //!
-//! Why one pooled curve rather than one per source with a vote: the body is seen in nearly
-//! every frame and passers-by only sometimes; pooling lets a passer-by sharpen the minimum
-//! when it is there without a second, often empty, curve whose edge or flatness would have
-//! to be arbitrated. Each source keeps its own feature test, because either could pull the
-//! pooled minimum where its weak direction lets it: a body whose seen faces carry too little
-//! normal along its heading is left out before the curve is made (so passers-by may still
-//! give the time), and mobile points whose normals are not isotropic fail the guarantee.
+//! [`TimeSettings::evaluate_with_body`] pools both into one curve;
+//! [`TimeSettings::evaluate_sources`], what the daemon uses, judges them apart and then
+//! together (see there for why). Each source has its own feature test, because either
+//! could pull a minimum where its weak direction lets it: a body whose seen faces carry too
+//! little normal along its heading, and mobile points whose normals are not isotropic.
 
 use std::num::NonZero;
 
@@ -26,6 +24,7 @@ use crate::covariance::local_shape;
 
 pub mod body;
 pub mod curve;
+mod sources;
 
 pub use body::{BodyFrame, BodyScore, BodyWindow};
 use curve::{CurveFrame, Sums};
@@ -117,6 +116,12 @@ pub enum TimeReason {
     /// At the best offset the body points lie farther from the body box than a body seen
     /// where the registration put it would: the position and the fixed scanner disagree.
     BodyMisfit { rmse: f64, required: f64 },
+    /// The body and the mobile points near passers-by were both guaranteed on their own
+    /// but their offsets (frame periods) differ by more than three combined sigmas.
+    SourcesDisagree {
+        body_frames: f64,
+        mobile_frames: f64,
+    },
 }
 
 /// The time guarantee's verdict.
