@@ -185,6 +185,29 @@ fn street_pose_and_clock_offset_are_recovered_and_guaranteed() {
 }
 
 #[test]
+fn the_probe_motion_for_deskewing_comes_from_the_gnss_track_and_the_ahrs_yaw() {
+    let r = roadside();
+    let stage = RoadsideStage::new(&r, 0, 1, Isometry3::identity(), 100_000_000, None).unwrap();
+    let scene = RoadsideScene::street(stage.settings().map_t_fixed);
+    let site = stage.settings().site.clone();
+    let mut nav = twinfuse::roadside::buffers::NavHistory::default();
+    for rec in scene.nav_records(&site, scene.stamp(0), scene.stamp(30), 0.0) {
+        nav.push(&rec, "gnss", "ahrs");
+    }
+    let v = scene.probe.velocity;
+    let m = nav
+        .motion_at(Timestamp::from_ns(scene.stamp(15)), 250_000_000, 500_000_000)
+        .unwrap();
+    assert!((m.speed_mps - v[0].hypot(v[1])).abs() < 1e-3, "{m:?}");
+    assert!(m.yaw_rate.abs() < 1e-6, "{m:?}");
+    // Beyond the records there is nothing to difference.
+    assert!(
+        nav.motion_at(Timestamp::from_ns(scene.stamp(60)), 250_000_000, 500_000_000)
+            .is_none()
+    );
+}
+
+#[test]
 fn the_map_is_deterministic() {
     let r = roadside();
     let a = run(&r, RoadsideScene::street, 2);

@@ -65,6 +65,12 @@ pub struct GicpConfig {
     /// outside what the fixed scanner saw and are not registered; 0 registers all.
     #[serde(default = "default_coverage")]
     pub coverage_m: f32,
+    /// A registration that moves the vehicle farther than this (horizontally) from where
+    /// the fixed scanner saw its body is no position guarantee: identification is good to
+    /// a decimetre or two, and the clock error moves the body at most the speed times
+    /// `mobile_clock_sigma_ms` along the track.
+    #[serde(default = "default_max_shift")]
+    pub max_shift_m: f64,
 }
 
 impl Default for GicpConfig {
@@ -77,6 +83,7 @@ impl Default for GicpConfig {
             min_inlier_ratio: default_inlier(),
             min_relative_eigenvalue: default_eig(),
             coverage_m: default_coverage(),
+            max_shift_m: default_max_shift(),
         }
     }
 }
@@ -95,6 +102,9 @@ fn default_gicp_corr() -> f64 {
 }
 fn default_gicp_iter() -> usize {
     30
+}
+fn default_max_shift() -> f64 {
+    0.5
 }
 fn default_coverage() -> f32 {
     0.3
@@ -156,9 +166,10 @@ pub struct RoadsideConfig {
     #[serde(default = "default_size_margin")]
     pub vehicle_size_margin_m: f32,
     /// How well the fixed scanner places the body across its track from the faces it sees
-    /// (one sigma, metres). The registration takes it as a measurement beside the mobile
-    /// cloud, so a scene of walls along the track no longer leaves that direction open;
-    /// 0 registers the mobile cloud alone.
+    /// (one sigma, metres). When set, a registration the scene leaves open across the track
+    /// (walls along it) holds that direction at the fixed scanner's value. Off (0) by
+    /// default: on the scenario the faces put the body up to 9 cm off across the track at
+    /// the turns, beyond the 6 cm a guarantee must keep (docs/PERFORMANCE.md).
     #[serde(default = "default_body_across_sigma")]
     pub body_across_sigma_m: f64,
     /// How well the fixed scanner measures the height of the probe's roof from its mast
@@ -227,7 +238,7 @@ fn default_body_top_sigma() -> f64 {
     0.02
 }
 fn default_body_across_sigma() -> f64 {
-    0.03
+    0.0
 }
 fn default_ground_clearance() -> f32 {
     0.15
@@ -432,6 +443,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     if !(g.min_relative_eigenvalue.is_finite() && g.min_relative_eigenvalue >= 0.0) {
         return Err((key("gicp.min_relative_eigenvalue"), "must be >= 0".into()));
     }
+    positive(g.max_shift_m, "gicp.max_shift_m")?;
     if !(g.coverage_m.is_finite() && g.coverage_m >= 0.0) {
         return Err((key("gicp.coverage_m"), "must be >= 0".into()));
     }

@@ -188,11 +188,16 @@ impl NavHistory {
             self.attitude_at(t1, max_age_ns)?,
         );
         let dt = 2.0 * half_ns as f64 * 1e-9;
-        // Over a few decimetres the plane tangent at the fix is exact to micrometres.
-        const R: f64 = 6_371_000.0;
+        // The ellipsoid's radii of curvature at the fix (GRS80): over a metre the tangent
+        // plane is exact to micrometres, where a sphere would be 0.2 % off.
+        const A: f64 = 6_378_137.0;
+        const E2: f64 = 0.006_694_380_022_90;
         let (pa, pb) = (a.position, b.position);
-        let north = (pb.lat_deg - pa.lat_deg).to_radians() * R;
-        let east = (pb.lon_deg - pa.lon_deg).to_radians() * R * pa.lat_deg.to_radians().cos();
+        let (sin, cos) = pa.lat_deg.to_radians().sin_cos();
+        let w = (1.0 - E2 * sin * sin).sqrt();
+        let (meridian, prime) = (A * (1.0 - E2) / (w * w * w), A / w);
+        let north = (pb.lat_deg - pa.lat_deg).to_radians() * meridian;
+        let east = (pb.lon_deg - pa.lon_deg).to_radians() * prime * cos;
         let (ya, yb) = (qa.euler_angles().2, qb.euler_angles().2);
         let yaw = ya + 0.5 * wrap(yb - ya);
         Some(Motion {

@@ -151,6 +151,22 @@ impl RoadsideStage {
         rec.gicp_iterations = Some(reg.iterations);
         rec.position_reason = reasons::position(&reg.verdict);
         rec.position_guaranteed = reg.verdict == PositionVerdict::Guaranteed;
+        // The fixed scanner saw the body where the initial alignment put it; a registration
+        // that moved it far from there found another minimum (a row of columns repeats
+        // every few metres), however well conditioned that minimum is.
+        let shift = (registered.map_t_levelled.translation.vector
+            - initial.map_t_levelled.translation.vector)
+            .xy()
+            .norm();
+        rec.registration_shift_m = Some(shift);
+        if rec.position_guaranteed && shift > s.max_shift_m {
+            rec.position_guaranteed = false;
+            rec.position_reason = Some(format!(
+                "the registration moved the body {shift:.2} m from where the fixed scanner saw \
+                 it (> {} m)",
+                s.max_shift_m
+            ));
+        }
         if !rec.position_guaranteed {
             self.stats.position_not_guaranteed += 1;
             return Err(format!(
@@ -193,6 +209,25 @@ impl RoadsideStage {
         rec.time_rmse_m = g.candidates.iter().map(|c| (c.offset, c.rmse)).collect();
         rec.time_reason = reasons::time(&g.verdict);
         rec.time_guaranteed = g.verdict == TimeVerdict::Guaranteed;
+        // The fixed scanner's view of the body also checks the position: the body box at
+        // the registered pose must hold the body points it saw (at the best offset).
+        let misfit = match (g.body_rmse, g.body_points) {
+            (_, 0) => Some("no body points near the registered body".to_owned()),
+            (Some(r), _) if r > s.time.max_body_rmse => Some(format!(
+                "the fixed scanner saw the body {r:.3} m RMS off the registered body \
+                 (> {} m)",
+                s.time.max_body_rmse
+            )),
+            _ => None,
+        };
+        if let Some(why) = misfit {
+            rec.position_guaranteed = false;
+            rec.time_guaranteed = false;
+            rec.position_reason = Some(why.clone());
+            self.stats.position_guaranteed -= 1;
+            self.stats.position_not_guaranteed += 1;
+            return Err(format!("position: {why}"));
+        }
         if rec.time_guaranteed && rec.time_sigma_ns.is_none() {
             // No speed to turn the position's error into time: a time without a sigma is
             // not a guarantee.

@@ -237,6 +237,28 @@ mod tests {
     }
 
     #[test]
+    fn the_roof_is_the_median_of_the_top_band_and_needs_three_points() {
+        // Side points up to 1.55 m, roof points at 1.60 +- 5 mm.
+        let mut pts: Vec<Point> = (0..40).map(|k| [0.0, 0.0, k as f32 * 0.04]).collect();
+        pts.extend([1.595f32, 1.6, 1.605, 1.6].map(|z| [0.5, 0.0, z]));
+        let c = Cluster {
+            indices: (0..pts.len() as u32).collect(),
+            centroid: [0.0; 3],
+            min: [0.0; 3],
+            max: [0.5, 0.0, 1.605],
+        };
+        let roof = roof_height(&c, &pts).unwrap();
+        assert!((roof - 1.6).abs() < 0.003, "{roof}");
+        // With only the top row of the sides in the band, no roof is claimed.
+        let sides = Cluster {
+            indices: (0..40).collect(),
+            max: [0.0, 0.0, 1.56],
+            ..c
+        };
+        assert_eq!(roof_height(&sides, &pts), None);
+    }
+
+    #[test]
     fn the_body_centre_lies_half_a_size_beyond_the_faces_seen() {
         let (pts, c) = seen_faces();
         let centroid_error = (c.centroid[0] - 10.0).hypot(c.centroid[1] - 5.0);

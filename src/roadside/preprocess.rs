@@ -231,3 +231,29 @@ pub fn map_t_levelled(position: Vector3<f64>, map_yaw: f64) -> Isometry3<f64> {
         UnitQuaternion::from_euler_angles(0.0, 0.0, map_yaw),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_point_seen_after_mid_frame_is_moved_to_where_it_was_seen_from_at_mid_frame() {
+        // A wall point 10 m ahead, seen 50 ms after mid-frame from a probe at 1.5 m/s: at
+        // mid-frame the probe was 7.5 cm further back, so the point was 7.5 cm further.
+        let straight = Motion {
+            speed_mps: 1.5,
+            yaw_rate: 0.0,
+        };
+        let p = deskew(&Vector3::new(10.0, 0.0, 1.0), 0.05, straight);
+        assert!((p - Vector3::new(10.075, 0.0, 1.0)).norm() < 1e-12, "{p}");
+        // Turning left at 0.5 rad/s: the probe has since turned 25 mrad to the left, so a
+        // point straight ahead was to the left of the mid-frame heading.
+        let turning = Motion {
+            speed_mps: 0.0,
+            yaw_rate: 0.5,
+        };
+        let p = deskew(&Vector3::new(10.0, 0.0, 1.0), 0.05, turning);
+        assert!((p.y - 10.0 * 0.025f64.sin()).abs() < 1e-9, "{p}");
+        assert_eq!(deskew(&p, 0.0, straight), p);
+    }
+}

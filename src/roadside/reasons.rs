@@ -58,7 +58,8 @@ pub fn time(v: &TimeVerdict) -> Option<String> {
             body_frames,
             mobile_frames,
         } => format!(
-            "the body and the passers-by disagree: offsets {body_frames:.2} and              {mobile_frames:.2} frames"
+            "the body and the passers-by disagree: offsets {body_frames:.2} and \
+             {mobile_frames:.2} frames"
         ),
     })
 }

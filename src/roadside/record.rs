@@ -95,6 +95,10 @@ pub struct GuaranteeRecord {
     /// One-sigma of the LiDAR position per map axis, metres.
     pub position_sigma_m: Option<[f64; 3]>,
     pub inlier_ratio: Option<f64>,
+    /// How far (horizontally, m) the registration moved the vehicle from the initial
+    /// alignment, i.e. from where the fixed scanner saw the body.
+    #[serde(default)]
+    pub registration_shift_m: Option<f64>,
     /// The registration's smallest relative eigenvalue (the degeneracy check's measure) and
     /// the direction it belongs to, guaranteed or not.
     #[serde(default)]

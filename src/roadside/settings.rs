@@ -104,6 +104,9 @@ pub struct StageSettings {
     /// Sigma of the fixed scanner's across-track view of the body in the registration (0:
     /// not used).
     pub body_across_sigma_m: f64,
+    /// Largest horizontal move of the vehicle by the registration from the initial
+    /// alignment for a position guarantee.
+    pub max_shift_m: f64,
     /// Sigma of the roof's height seen by the fixed scanner, when it stands in for the
     /// registration's height (0: never).
     pub body_top_sigma_m: f64,
@@ -228,6 +231,7 @@ impl StageSettings {
             max_range_m: cfg.max_range_m,
             ground_clearance_m: cfg.ground_clearance_m,
             body_across_sigma_m: cfg.body_across_sigma_m,
+            max_shift_m: cfg.gicp.max_shift_m,
             body_top_sigma_m: cfg.body_top_sigma_m,
             vehicle_top_m: cfg.body_centre_in_vehicle_m[2] + f64::from(h) / 2.0,
             coverage_m: cfg.gicp.coverage_m,

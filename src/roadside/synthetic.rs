@@ -125,9 +125,16 @@ impl RoadsideScene {
         )
     }
 
-    /// The true map <- probe LiDAR pose of mobile frame `i`.
+    /// The true map <- probe LiDAR pose of mobile frame `i`, at mid-frame (what the
+    /// registration of a deskewed frame gives).
     pub fn lidar_pose(&self, i: u64) -> Isometry3<f64> {
-        self.vehicle_pose(self.true_time(i)) * self.vehicle_t_lidar
+        self.vehicle_pose(self.mid(self.true_time(i))) * self.vehicle_t_lidar
+    }
+
+    /// Frames are snapshots of the world at mid-frame, every point stamped there, as a
+    /// real scanner's points spread over the frame are on average.
+    fn mid(&self, frame_start_ns: i64) -> i64 {
+        frame_start_ns + self.period_ns / 2
     }
 
     /// True time of mobile frame `i`.
@@ -173,15 +180,15 @@ impl RoadsideScene {
         b.tag = vec![0; n];
         b.echo = vec![0; n];
         b.line = vec![0; n];
-        b.t_rel_ns = vec![0; n];
+        b.t_rel_ns = vec![(self.period_ns / 2) as u32; n];
         b
     }
 
-    /// Fixed frame `i`: the world at its stamp, in the fixed scanner's frame.
+    /// Fixed frame `i`: the world at its mid-frame, in the fixed scanner's frame.
     pub fn fixed_batch(&self, i: u64) -> PointBatch {
         let t = self.stamp(i);
         let pts = synthetic::sample(
-            &self.world(self.t_s(t), true),
+            &self.world(self.t_s(self.mid(t)), true),
             self.fixed_density,
             self.noise_m,
             &mut Rng::new(1000 + i),
@@ -191,10 +198,10 @@ impl RoadsideScene {
         self.batch(self.fixed_id, i, t, &local)
     }
 
-    /// Mobile frame `i`: the world (without the probe itself) at its true time, in the
+    /// Mobile frame `i`: the world (without the probe itself) at its true mid-frame, in the
     /// vehicle frame, stamped with the mobile clock.
     pub fn mobile_batch(&self, i: u64) -> PointBatch {
-        let t = self.true_time(i);
+        let t = self.mid(self.true_time(i));
         let pts = synthetic::sample(
             &self.world(self.t_s(t), false),
             self.mobile_density,

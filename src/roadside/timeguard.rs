@@ -131,7 +131,9 @@ impl<'a> TimeWindow<'a> {
             body,
             frames: &body_frames,
         };
-        let guarantee = settings.evaluate_sources(mobile_in_map, &window, Some(&body));
+        let floor_frames = sigma_floor_ns / self.period_ns as f64;
+        let guarantee =
+            settings.evaluate_sources(mobile_in_map, &window, Some(&body), floor_frames);
         let period = self.period_ns as f64;
         let offset_ns = (guarantee.offset_frames * period).round() as i64;
         let stat = guarantee.offset_sigma_frames * period;

@@ -12,18 +12,22 @@ impl TimeSettings {
     /// outweighed the body's few hundred points whose curve had a clean minimum, and the
     /// pooled minimum moved by one or two frames into three false guarantees. Apart, each
     /// source stands or falls by its own ratio and feature tests; two guaranteed sources
-    /// that disagree by more than three combined sigmas give no time at all.
+    /// that disagree by more than three combined sigmas give no time at all. `floor_frames`
+    /// is the sigma (frame periods) each source has beyond its statistics (correlated
+    /// points, the registration's error along the track): it enters the agreement test and
+    /// the weights, not the sources' own sigmas.
     pub fn evaluate_sources(
         &self,
         mobile: &[Point],
         fixed: &[FixedFrame<'_>],
         body: Option<&BodyWindow<'_>>,
+        floor_frames: f64,
     ) -> TimeGuarantee {
         let from_body = body.map(|b| self.evaluate_with_body(&[], fixed, Some(b)));
         let from_mobile = (!mobile.is_empty()).then(|| self.evaluate(mobile, fixed));
         let ok = |g: &TimeGuarantee| g.verdict == TimeVerdict::Guaranteed;
         match (from_body, from_mobile) {
-            (Some(b), Some(m)) if ok(&b) && ok(&m) => combine(b, &m),
+            (Some(b), Some(m)) if ok(&b) && ok(&m) => combine(b, &m, floor_frames),
             (Some(b), Some(m)) if ok(&m) && !ok(&b) => with_other(m, &b),
             (Some(b), Some(m)) => with_other(b, &m),
             (Some(b), None) => b,
@@ -43,13 +47,18 @@ fn with_other(mut g: TimeGuarantee, other: &TimeGuarantee) -> TimeGuarantee {
     if g.isotropy == 0.0 {
         g.isotropy = other.isotropy;
     }
+    if g.body_rmse.is_none() {
+        g.body_rmse = other.body_rmse;
+    }
     g
 }
 
 /// Both guaranteed: the inverse-variance mean when they agree within three combined
 /// sigmas, otherwise no guarantee.
-fn combine(body: TimeGuarantee, mobile: &TimeGuarantee) -> TimeGuarantee {
-    let (sb, sm) = (body.offset_sigma_frames, mobile.offset_sigma_frames);
+fn combine(body: TimeGuarantee, mobile: &TimeGuarantee, floor: f64) -> TimeGuarantee {
+    let floor = if floor.is_finite() { floor } else { 0.0 };
+    let (sb0, sm0) = (body.offset_sigma_frames, mobile.offset_sigma_frames);
+    let (sb, sm) = (sb0.hypot(floor), sm0.hypot(floor));
     let (ob, om) = (body.offset_frames, mobile.offset_frames);
     let mut out = with_other(body, mobile);
     out.isotropy = mobile.isotropy;
@@ -63,6 +72,56 @@ fn combine(body: TimeGuarantee, mobile: &TimeGuarantee) -> TimeGuarantee {
     }
     let (wb, wm) = (1.0 / (sb * sb), 1.0 / (sm * sm));
     out.offset_frames = (wb * ob + wm * om) / (wb + wm);
-    out.offset_sigma_frames = (1.0 / (wb + wm)).sqrt();
+    // The statistical sigma of the weighted mean; the caller adds the floor once, because
+    // its main part (the registration's error along the track) is common to both sources.
+    out.offset_sigma_frames = (wb * wb * sb0 * sb0 + wm * wm * sm0 * sm0).sqrt() / (wb + wm);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn guaranteed(offset: f64, sigma: f64) -> TimeGuarantee {
+        TimeGuarantee {
+            candidates: Vec::new(),
+            overlap: 0,
+            body_points: 0,
+            best: offset.round() as i32,
+            offset_frames: offset,
+            offset_sigma_frames: sigma,
+            ratio: 0.5,
+            isotropy: 0.0,
+            body_rmse: None,
+            heading_normal: None,
+            verdict: TimeVerdict::Guaranteed,
+        }
+    }
+
+    #[test]
+    fn agreeing_sources_are_averaged_by_their_weights_and_disagreeing_ones_refused() {
+        let body = TimeGuarantee {
+            body_points: 300,
+            body_rmse: Some(0.03),
+            ..guaranteed(-0.20, 0.05)
+        };
+        let mobile = TimeGuarantee {
+            overlap: 500,
+            isotropy: 0.4,
+            ..guaranteed(-0.30, 0.10)
+        };
+        let g = combine(body.clone(), &mobile, 0.0);
+        assert_eq!(g.verdict, TimeVerdict::Guaranteed);
+        // Weights 400 and 100.
+        assert!((g.offset_frames - -0.22).abs() < 1e-12, "{}", g.offset_frames);
+        assert!((g.offset_sigma_frames - 0.2f64.sqrt() / 10.0).abs() < 1e-12);
+        assert_eq!((g.body_points, g.overlap, g.body_rmse), (300, 500, Some(0.03)));
+        let far = guaranteed(0.40, 0.05);
+        match combine(body.clone(), &far, 0.0).verdict {
+            TimeVerdict::NotGuaranteed(TimeReason::SourcesDisagree { .. }) => {}
+            v => panic!("{v:?}"),
+        }
+        // A floor that both share widens the agreement test.
+        assert_eq!(combine(body, &far, 0.2).verdict, TimeVerdict::Guaranteed);
+    }
 }
