@@ -1,7 +1,8 @@
 //! The simulated roadside scenario through the daemon's replay: the generated
 //! `roadside.toml` with both Livox captures and both serial logs decodes with zero errors
 //! into as many frames per Livox sensor as the scenario has, and nav records from both
-//! serial devices. Generated on the spot, so this always runs.
+//! serial devices; and on a short run the guarantees meet issue 7's accuracy goals with no
+//! false guarantee. Generated on the spot, so this always runs.
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -196,4 +197,59 @@ fn the_feature_poor_variant_from_the_cli_replays_with_zero_errors() {
     assert_eq!(e["frames_evaluated"], e["frames_in_truth"], "{e}");
     assert_eq!(e["false_guarantees"], 0, "{e}");
     run(d, &f);
+}
+
+/// Runs `twinfuse replay` and `twinfuse evaluate` on a scenario directory; the evaluation.
+fn replay_and_evaluate(d: &Path) -> serde_json::Value {
+    let exe = env!("CARGO_BIN_EXE_twinfuse");
+    let replay = Command::new(exe)
+        .arg("replay")
+        .arg("--config")
+        .arg(d.join(CONFIG_FILE))
+        .arg(d.join("roadside.pcap"))
+        .arg(d.join("probe.pcap"))
+        .arg("--serial")
+        .arg(format!("gnss={}", d.join("probe.ubx").display()))
+        .arg("--serial")
+        .arg(format!("ahrs={}", d.join("probe.mtb").display()))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&replay.stderr);
+    assert!(replay.status.success(), "{stderr}");
+    let json = d.join("evaluation.json");
+    let eval = Command::new(exe)
+        .args(["evaluate", "--scenario"])
+        .arg(d)
+        .arg("--output")
+        .arg(d.join("out/roadside"))
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        eval.status.success(),
+        "{}",
+        String::from_utf8_lossy(&eval.stderr)
+    );
+    serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
+}
+
+/// Seven seconds down the south straight (three of them build the base map): the position
+/// guarantees are within issue 7's 3 cm mean and 6 cm max, every time guarantee is correct,
+/// and there are enough of both that a regression shows.
+#[test]
+fn on_the_south_straight_the_guarantees_meet_the_accuracy_goals() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = RoadsideOptions::new(2, 7.0);
+    opts.clock_offset_ns = Some(-63_000_000);
+    generate(&opts, dir.path()).unwrap();
+    let e = replay_and_evaluate(dir.path());
+    let n = |k: &str| e[k].as_u64().unwrap();
+    assert!(n("position_guaranteed") >= 15, "{e}");
+    assert!(n("time_guaranteed") >= 15, "{e}");
+    assert_eq!(n("false_guarantees"), 0, "{e}");
+    assert_eq!(n("false_time_guarantees"), 0, "{e}");
+    let r = &e["residual_registration_m"];
+    assert!(r["mean"].as_f64().unwrap() <= 0.03, "{e}");
+    assert!(r["max"].as_f64().unwrap() <= 0.06, "{e}");
 }

@@ -65,6 +65,12 @@ pub struct Evaluation {
     pub voxel_m: f64,
     pub frames_in_truth: usize,
     pub frames_evaluated: usize,
+    /// Evaluated frames that came while the base map was still being built (the method's
+    /// warm-up: nothing can be guaranteed then), and the time guarantees correct over the
+    /// frames after it.
+    pub warm_up_frames: usize,
+    pub time_correct_rate_after_warm_up: f64,
+    pub position_guarantee_rate_after_warm_up: f64,
     /// Records whose claimed stamp matched no truth frame.
     pub unmatched_records: usize,
     /// LiDAR position residuals (m): the initial alignment from the identification, and
@@ -142,6 +148,9 @@ pub fn evaluate(
             continue;
         };
         e.frames_evaluated += 1;
+        if r.reason.as_deref().is_some_and(|w| w.starts_with("base map:")) {
+            e.warm_up_frames += 1;
+        }
         let g = t.lidar_position;
         let truth_map = frame
             .to_map(Geodetic::new(g.lat_deg, g.lon_deg, g.h_m))
@@ -187,6 +196,9 @@ pub fn evaluate(
     e.time_error_guaranteed_ms = Spread::of(&t_guar);
     e.time_error_all_ms = Spread::of(&t_all);
     e.time_correct_rate = rate(e.time_correct, n);
+    let after = n.saturating_sub(e.warm_up_frames);
+    e.time_correct_rate_after_warm_up = rate(e.time_correct, after);
+    e.position_guarantee_rate_after_warm_up = rate(e.position_guaranteed, after);
     e.time_correct_of_guaranteed = rate(e.time_correct, e.time_guaranteed);
     e.position_guarantee_rate = rate(e.position_guaranteed, n);
     e.time_guarantee_rate = rate(e.time_guaranteed, n);
@@ -351,6 +363,13 @@ pub fn text(e: &Evaluation) -> String {
         "time guarantees correct: {:.1} % of frames, {:.1} % of time guarantees\n",
         pct(e.time_correct_rate),
         pct(e.time_correct_of_guaranteed)
+    );
+    s += &format!(
+        "after the base map's warm-up ({} frames): position guaranteed {:.1} %, time \
+         guarantees correct {:.1} % of frames\n",
+        e.warm_up_frames,
+        pct(e.position_guarantee_rate_after_warm_up),
+        pct(e.time_correct_rate_after_warm_up)
     );
     s += &format!(
         "false guarantees: {} ({:.1} %): position {} (tolerance {} m), time {}\n",

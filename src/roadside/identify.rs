@@ -134,9 +134,9 @@ pub fn body_from_faces(
 /// the median of a band and not the maximum: the maximum of a few hundred points with
 /// centimetres of range noise sits above the surface; why a thin band: from a mast the roof
 /// is seen at a grazing angle and the band also holds the top of the sides, which would
-/// pull a wider band's median down. `None` with fewer than 3 points in the band: then the top
-/// may be the highest row of side points a decimetre or more below the roof (seen on the
-/// scenario at 20 m), not the roof.
+/// pull a wider band's median down. `None` with fewer than 5 points in the band: then the top
+/// may be the highest row of side points centimetres to decimetres below the roof (seen on
+/// the scenario beyond 20 m, where 3 points still gave a roof 6 cm low), not the roof.
 pub fn roof_height(c: &twinfuse_spatial::Cluster, points: &[Point]) -> Option<f64> {
     let top = f64::from(c.max[2]);
     let mut band: Vec<f64> = c
@@ -146,7 +146,7 @@ pub fn roof_height(c: &twinfuse_spatial::Cluster, points: &[Point]) -> Option<f6
         .map(|p| f64::from(p[2]))
         .filter(|&z| z > top - 0.04)
         .collect();
-    if band.len() < 3 {
+    if band.len() < 5 {
         return None;
     }
     band.sort_by(f64::total_cmp);
@@ -240,7 +240,7 @@ mod tests {
     fn the_roof_is_the_median_of_the_top_band_and_needs_three_points() {
         // Side points up to 1.55 m, roof points at 1.60 +- 5 mm.
         let mut pts: Vec<Point> = (0..40).map(|k| [0.0, 0.0, k as f32 * 0.04]).collect();
-        pts.extend([1.595f32, 1.6, 1.605, 1.6].map(|z| [0.5, 0.0, z]));
+        pts.extend([1.595f32, 1.6, 1.605, 1.6, 1.6].map(|z| [0.5, 0.0, z]));
         let c = Cluster {
             indices: (0..pts.len() as u32).collect(),
             centroid: [0.0; 3],
@@ -249,13 +249,19 @@ mod tests {
         };
         let roof = roof_height(&c, &pts).unwrap();
         assert!((roof - 1.6).abs() < 0.003, "{roof}");
-        // With only the top row of the sides in the band, no roof is claimed.
+        // With only the top row of the sides in the band, no roof is claimed; nor with a
+        // roof of four points.
         let sides = Cluster {
             indices: (0..40).collect(),
             max: [0.0, 0.0, 1.56],
             ..c
         };
         assert_eq!(roof_height(&sides, &pts), None);
+        let thin = Cluster {
+            indices: (36..43).collect(),
+            ..c
+        };
+        assert_eq!(roof_height(&thin, &pts), None);
     }
 
     #[test]
