@@ -76,9 +76,10 @@ impl Default for TimeSettings {
             min_heading_normal: 0.05,
             // About a frame's travel at 1.5 m/s: a body seen where the box is lies within
             // noise and one frame's smear of its faces.
-            // On the roadside scenario, bodies where the registration was right fitted to
-            // 0.02-0.05 m; registrations 0.2-3 m off fitted at 0.09 m and worse.
-            max_body_rmse: 0.08,
+            // Three times the AVIA's 2 cm range noise. On the roadside scenario bodies where
+            // the registration was right fitted to 0.02-0.05 m; one 7 cm off across the
+            // track fitted at 0.069 m, registrations 0.2-3 m off at 0.09 m and worse.
+            max_body_rmse: 0.06,
         }
     }
 }
