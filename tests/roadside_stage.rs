@@ -196,14 +196,22 @@ fn the_probe_motion_for_deskewing_comes_from_the_gnss_track_and_the_ahrs_yaw() {
     }
     let v = scene.probe.velocity;
     let m = nav
-        .motion_at(Timestamp::from_ns(scene.stamp(15)), 250_000_000, 500_000_000)
+        .motion_at(
+            Timestamp::from_ns(scene.stamp(15)),
+            250_000_000,
+            500_000_000,
+        )
         .unwrap();
     assert!((m.speed_mps - v[0].hypot(v[1])).abs() < 1e-3, "{m:?}");
     assert!(m.yaw_rate.abs() < 1e-6, "{m:?}");
     // Beyond the records there is nothing to difference.
     assert!(
-        nav.motion_at(Timestamp::from_ns(scene.stamp(60)), 250_000_000, 500_000_000)
-            .is_none()
+        nav.motion_at(
+            Timestamp::from_ns(scene.stamp(60)),
+            250_000_000,
+            500_000_000
+        )
+        .is_none()
     );
 }
 

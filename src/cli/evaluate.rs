@@ -148,7 +148,10 @@ pub fn evaluate(
             continue;
         };
         e.frames_evaluated += 1;
-        if r.reason.as_deref().is_some_and(|w| w.starts_with("base map:")) {
+        if r.reason
+            .as_deref()
+            .is_some_and(|w| w.starts_with("base map:"))
+        {
             e.warm_up_frames += 1;
         }
         let g = t.lidar_position;

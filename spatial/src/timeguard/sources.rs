@@ -113,9 +113,16 @@ mod tests {
         let g = combine(body.clone(), &mobile, 0.0);
         assert_eq!(g.verdict, TimeVerdict::Guaranteed);
         // Weights 400 and 100.
-        assert!((g.offset_frames - -0.22).abs() < 1e-12, "{}", g.offset_frames);
+        assert!(
+            (g.offset_frames - -0.22).abs() < 1e-12,
+            "{}",
+            g.offset_frames
+        );
         assert!((g.offset_sigma_frames - 0.2f64.sqrt() / 10.0).abs() < 1e-12);
-        assert_eq!((g.body_points, g.overlap, g.body_rmse), (300, 500, Some(0.03)));
+        assert_eq!(
+            (g.body_points, g.overlap, g.body_rmse),
+            (300, 500, Some(0.03))
+        );
         let far = guaranteed(0.40, 0.05);
         match combine(body.clone(), &far, 0.0).verdict {
             TimeVerdict::NotGuaranteed(TimeReason::SourcesDisagree { .. }) => {}
