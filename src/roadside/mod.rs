@@ -39,6 +39,9 @@ use record::{
 };
 pub use settings::{SetupError, StageSettings};
 
+/// The base map's voxel is the configured one, but never finer than this (metres).
+pub const BASE_MAP_MIN_VOXEL_M: f32 = 0.05;
+
 /// Why frames were not guaranteed, and what was integrated, over the run.
 #[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct RoadsideStats {
@@ -166,7 +169,12 @@ impl RoadsideStage {
         let base = match (base, &r.base_map) {
             (Some(map), _) => BaseMapState::from_map(map, &s),
             (None, BaseMapSource::Seconds { seconds }) => BaseMapState::Building {
-                builder: BaseMapBuilder::new(s.voxel_m).ok_or_else(voxel_err)?,
+                // Why not finer than 5 cm: a non-repetitive scanner hits a 2 cm voxel of a
+                // static surface in too few frames of the build for its sightings to span
+                // the share that makes it scenery; at voxel 2 cm the map lost most of the
+                // far garden and G-ICP then converged decimetres off.
+                builder: BaseMapBuilder::new(s.voxel_m.max(BASE_MAP_MIN_VOXEL_M))
+                    .ok_or_else(voxel_err)?,
                 until: Timestamp::default(),
                 started: None,
                 seconds_ns: (seconds * 1e9) as i64,
