@@ -160,39 +160,9 @@ fn the_feature_poor_variant_from_the_cli_replays_with_zero_errors() {
         serde_json::from_str(&std::fs::read_to_string(d.join(FACTS_FILE)).unwrap()).unwrap();
     assert!(f.feature_poor);
     assert_eq!((f.seed, f.probe.clock_offset_ns), (22, -41_500_000));
-    let replay = Command::new(exe)
-        .arg("replay")
-        .arg("--config")
-        .arg(d.join(CONFIG_FILE))
-        .arg(d.join("roadside.pcap"))
-        .arg(d.join("probe.pcap"))
-        .arg("--serial")
-        .arg(format!("gnss={}", d.join("probe.ubx").display()))
-        .arg("--serial")
-        .arg(format!("ahrs={}", d.join("probe.mtb").display()))
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&replay.stderr);
-    assert!(replay.status.success(), "{stderr}");
-    assert!(!stderr.contains("error:"), "{stderr}");
     // The guarantee stage ran on every probe frame, and in a scene with nothing to register
     // against and nothing moving but the probe it vouches for nothing falsely.
-    let json = d.join("evaluation.json");
-    let eval = Command::new(exe)
-        .args(["evaluate", "--scenario"])
-        .arg(d)
-        .arg("--output")
-        .arg(d.join("out/roadside"))
-        .arg("--json")
-        .arg(&json)
-        .output()
-        .unwrap();
-    assert!(
-        eval.status.success(),
-        "{}",
-        String::from_utf8_lossy(&eval.stderr)
-    );
-    let e: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let e = replay_and_evaluate(d);
     assert!(e["frames_in_truth"].as_u64().unwrap() >= 40, "{e}");
     assert_eq!(e["frames_evaluated"], e["frames_in_truth"], "{e}");
     assert_eq!(e["false_guarantees"], 0, "{e}");
@@ -216,6 +186,7 @@ fn replay_and_evaluate(d: &Path) -> serde_json::Value {
         .unwrap();
     let stderr = String::from_utf8_lossy(&replay.stderr);
     assert!(replay.status.success(), "{stderr}");
+    assert!(!stderr.contains("error:"), "{stderr}");
     let json = d.join("evaluation.json");
     let eval = Command::new(exe)
         .args(["evaluate", "--scenario"])
