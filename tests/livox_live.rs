@@ -144,3 +144,84 @@ fn avia_and_horizon_live_with_a_device_that_stops_and_comes_back() {
     let all = batches.lock().unwrap();
     assert!(all.iter().all(|b| b.2 == ClockSource::FreeRunning));
 }
+
+/// Live, the roadside guarantee stage runs on the two Livox scanners as it does in replay:
+/// it builds its base map from the fixed AVIA, takes every HORIZON frame (here without GNSS
+/// and AHRS, so each is refused for want of nav, with that reason) and writes its files when
+/// the daemon stops.
+#[test]
+fn the_roadside_stage_runs_live_and_writes_its_files_at_stop() {
+    let dir = tempfile::tempdir().unwrap();
+    let roadside: twinfuse::config::RoadsideConfig = toml::from_str(
+        r#"
+        fixed = "avia"
+        probe = "horizon"
+        gnss = "gnss"
+        ahrs = "ahrs"
+        fixed_pose = { lat_deg = 35.68, lon_deg = 139.76, h_m = 40.0, heading_deg = 90.0 }
+        map_frame = { jprcs_zone = 9 }
+        base_map = { seconds = 0.5 }
+        vehicle_size_m = [4.4, 1.8, 1.5]
+        output = "out"
+        "#,
+    )
+    .unwrap();
+    let cfg = Config {
+        daemon: DaemonConfig::default(),
+        sensors: vec![
+            device("avia", LivoxModel::Avia, "3WEDH7600101621", 4.0),
+            device("horizon", LivoxModel::Horizon, "1HDDH1200100801", 2.0),
+        ],
+        fusion: None,
+        serial: Vec::new(),
+        sinks: Vec::new(),
+        roadside: Some(roadside),
+        base_dir: dir.path().to_path_buf(),
+    };
+    let records = Arc::new(Mutex::new(Vec::new()));
+    let r = records.clone();
+    let live = start_live_with(&cfg, Vec::new(), move |p| {
+        assert!(p.roadside().is_some(), "no roadside stage in the live processor");
+        p.on_guarantee(move |rec| r.lock().unwrap().push(rec.reason.clone()))
+    })
+    .unwrap();
+    let links = live.livox_links.clone();
+    let emulator = |i: usize, dev: DeviceType, code: &str, z: f64| {
+        LivoxEmulator::start(LivoxEmulatorConfig {
+            device_type: dev,
+            broadcast_code: code.into(),
+            broadcast_to: SocketAddr::new(Ipv4Addr::LOCALHOST.into(), links[i].1.broadcast),
+            position: [0.0, 0.0, z],
+            scene: Scene::street(),
+            stamps: EmulatorStamps::NoSync,
+            imu: false,
+        })
+        .unwrap()
+    };
+    let avia = emulator(0, DeviceType::Avia, "3WEDH7600101621", 4.0);
+    let horizon = emulator(1, DeviceType::Horizon, "1HDDH1200100801", 2.0);
+    let nav_refusals = || {
+        records
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|r| r.as_deref().is_some_and(|r| r.starts_with("nav:")))
+            .count()
+    };
+    assert!(
+        wait_until(Duration::from_secs(5), || nav_refusals() >= 2),
+        "{:?}",
+        records.lock().unwrap()
+    );
+    let summary = live.stop();
+    avia.stop();
+    horizon.stop();
+    let stats = summary.processor.roadside.expect("roadside stats");
+    assert!(stats.fixed_frames >= 5 && stats.mobile_frames >= 2, "{stats:?}");
+    assert!(stats.no_nav >= 2, "{stats:?}");
+    assert_eq!(stats.guaranteed, 0, "{stats:?}");
+    let out = dir.path().join("out");
+    for f in ["guarantee.jsonl", "map.pcd", "map.png", "map.json"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+}

@@ -199,6 +199,8 @@ pub fn start_live_with(
     }
     let mut processor = build_processor(cfg, &setups)?;
     super::livox_build::add_livox_sources_bound(full_cfg, &livox_ports, &mut processor);
+    // After the Livox sources: the stage's scanners are Livox sensors of the full config.
+    super::build::add_roadside(full_cfg, &mut processor)?;
     add_sinks(cfg, &mut processor)?;
     hook(&mut processor);
     let serial = SerialPorts::open(cfg, now_tai).map_err(LiveError::Serial)?;
