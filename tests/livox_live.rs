@@ -181,7 +181,10 @@ fn the_roadside_stage_runs_live_and_writes_its_files_at_stop() {
     let records = Arc::new(Mutex::new(Vec::new()));
     let r = records.clone();
     let live = start_live_with(&cfg, Vec::new(), move |p| {
-        assert!(p.roadside().is_some(), "no roadside stage in the live processor");
+        assert!(
+            p.roadside().is_some(),
+            "no roadside stage in the live processor"
+        );
         p.on_guarantee(move |rec| r.lock().unwrap().push(rec.reason.clone()))
     })
     .unwrap();
@@ -217,7 +220,10 @@ fn the_roadside_stage_runs_live_and_writes_its_files_at_stop() {
     avia.stop();
     horizon.stop();
     let stats = summary.processor.roadside.expect("roadside stats");
-    assert!(stats.fixed_frames >= 5 && stats.mobile_frames >= 2, "{stats:?}");
+    assert!(
+        stats.fixed_frames >= 5 && stats.mobile_frames >= 2,
+        "{stats:?}"
+    );
     assert!(stats.no_nav >= 2, "{stats:?}");
     assert_eq!(stats.guaranteed, 0, "{stats:?}");
     let out = dir.path().join("out");

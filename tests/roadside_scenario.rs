@@ -187,6 +187,11 @@ fn replay_and_evaluate(d: &Path) -> serde_json::Value {
     let stderr = String::from_utf8_lossy(&replay.stderr);
     assert!(replay.status.success(), "{stderr}");
     assert!(!stderr.contains("error:"), "{stderr}");
+    // The run's summary accounts for the stage.
+    assert!(
+        stderr.contains("roadside: ") && stderr.contains(" probe frames; "),
+        "{stderr}"
+    );
     let json = d.join("evaluation.json");
     let eval = Command::new(exe)
         .args(["evaluate", "--scenario"])

@@ -295,6 +295,27 @@ pub fn run_summary(p: &ProcessorSummary) -> String {
             o.released, o.late, o.overflow
         );
     }
+    if let Some(r) = &p.roadside {
+        let _ = writeln!(
+            s,
+            "roadside: {} fixed / {} probe frames; guaranteed {} (position {}, time {}); refused: base map {}, nav {}, no fixed frame {}, period {}, not identified {}, position {}, time {}; integrated {} static + {} dynamic points; output errors {}",
+            r.fixed_frames,
+            r.mobile_frames,
+            r.guaranteed,
+            r.position_guaranteed,
+            r.time_guaranteed,
+            r.no_base_map,
+            r.no_nav,
+            r.no_fixed_frame,
+            r.period_mismatch,
+            r.not_identified,
+            r.position_not_guaranteed,
+            r.time_not_guaranteed,
+            r.integrated_static_points,
+            r.integrated_dynamic_points,
+            r.output_errors
+        );
+    }
     if let (Some(f), Some(t)) = (&p.fusion, &p.stage_times) {
         let mean_pair = if f.complete > 0 {
             f.pair_error_ns_sum as f64 / f.complete as f64 * 1e-6
