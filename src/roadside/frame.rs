@@ -72,7 +72,8 @@ impl RoadsideStage {
             rec.hint_position_m = Some(full(h));
         }
         let mut lap = ThreadCpu::start();
-        // Speed and turn over +-250 ms (RTK noise over shorter spans is centimetres per second); a probe without them is not deskewed (and says so).
+        // Speed and turn over +-250 ms (over shorter spans RTK noise is centimetres per
+        // second); a probe without them is not deskewed, and its record says so.
         let motion = self.nav.motion_at(stamp, 250_000_000, age);
         rec.deskew = motion.map(|m| [m.speed_mps, m.yaw_rate]);
         let lev = level_mobile(b, &att, motion.unwrap_or_default(), s);
