@@ -30,6 +30,20 @@ fn device(name: &str, model: LivoxModel, code: &str, z: f64) -> SensorConfig {
     s
 }
 
+/// An emulated device on the street scene, free-running, broadcasting to `port`.
+fn emulate(port: u16, dev: DeviceType, code: &str, z: f64) -> LivoxEmulator {
+    LivoxEmulator::start(LivoxEmulatorConfig {
+        device_type: dev,
+        broadcast_code: code.into(),
+        broadcast_to: SocketAddr::new(Ipv4Addr::LOCALHOST.into(), port),
+        position: [0.0, 0.0, z],
+        scene: Scene::street(),
+        stamps: EmulatorStamps::NoSync,
+        imu: false,
+    })
+    .unwrap()
+}
+
 fn wait_until(deadline: Duration, mut f: impl FnMut() -> bool) -> bool {
     let end = Instant::now() + deadline;
     while Instant::now() < end {
@@ -70,18 +84,8 @@ fn avia_and_horizon_live_with_a_device_that_stops_and_comes_back() {
     .unwrap();
     let links = live.livox_links.clone();
     assert_eq!(links.len(), 2);
-    let emulator = |i: usize, dev: DeviceType, code: &str, z: f64| {
-        LivoxEmulator::start(LivoxEmulatorConfig {
-            device_type: dev,
-            broadcast_code: code.into(),
-            broadcast_to: SocketAddr::new(Ipv4Addr::LOCALHOST.into(), links[i].1.broadcast),
-            position: [0.0, 0.0, z],
-            scene: Scene::street(),
-            stamps: EmulatorStamps::NoSync,
-            imu: false,
-        })
-        .unwrap()
-    };
+    let emulator =
+        |i: usize, dev: DeviceType, code: &str, z: f64| emulate(links[i].1.broadcast, dev, code, z);
     let avia = emulator(0, DeviceType::Avia, "3WEDH7600101621", 4.0);
     let horizon = emulator(1, DeviceType::Horizon, "1HDDH1200100801", 2.0);
     let stats = |i: usize| *links[i].2.lock().unwrap();
@@ -189,18 +193,8 @@ fn the_roadside_stage_runs_live_and_writes_its_files_at_stop() {
     })
     .unwrap();
     let links = live.livox_links.clone();
-    let emulator = |i: usize, dev: DeviceType, code: &str, z: f64| {
-        LivoxEmulator::start(LivoxEmulatorConfig {
-            device_type: dev,
-            broadcast_code: code.into(),
-            broadcast_to: SocketAddr::new(Ipv4Addr::LOCALHOST.into(), links[i].1.broadcast),
-            position: [0.0, 0.0, z],
-            scene: Scene::street(),
-            stamps: EmulatorStamps::NoSync,
-            imu: false,
-        })
-        .unwrap()
-    };
+    let emulator =
+        |i: usize, dev: DeviceType, code: &str, z: f64| emulate(links[i].1.broadcast, dev, code, z);
     let avia = emulator(0, DeviceType::Avia, "3WEDH7600101621", 4.0);
     let horizon = emulator(1, DeviceType::Horizon, "1HDDH1200100801", 2.0);
     let nav_refusals = || {
