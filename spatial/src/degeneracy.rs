@@ -19,27 +19,26 @@ pub enum Direction {
 }
 
 impl Direction {
+    /// In the order of the [rotation; translation] perturbation.
+    const AXES: [Direction; 6] = [
+        Direction::RotationX,
+        Direction::RotationY,
+        Direction::RotationZ,
+        Direction::TranslationX,
+        Direction::TranslationY,
+        Direction::TranslationZ,
+    ];
+
     /// Index in the [rotation; translation] perturbation.
     pub fn axis(self) -> usize {
-        match self {
-            Direction::RotationX => 0,
-            Direction::RotationY => 1,
-            Direction::RotationZ => 2,
-            Direction::TranslationX => 3,
-            Direction::TranslationY => 4,
-            Direction::TranslationZ => 5,
-        }
+        Self::AXES.iter().position(|&d| d == self).unwrap_or(5)
     }
 
     fn from_axis(i: usize) -> Self {
-        match i {
-            0 => Direction::RotationX,
-            1 => Direction::RotationY,
-            2 => Direction::RotationZ,
-            3 => Direction::TranslationX,
-            4 => Direction::TranslationY,
-            _ => Direction::TranslationZ,
-        }
+        Self::AXES
+            .get(i)
+            .copied()
+            .unwrap_or(Direction::TranslationZ)
     }
 }
 

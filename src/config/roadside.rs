@@ -306,6 +306,14 @@ fn key(k: &str) -> String {
     format!("roadside.{k}")
 }
 
+fn non_negative(v: f64, k: &str) -> Result<(), Fault> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err((key(k), "must be >= 0".into()))
+    }
+}
+
 fn positive(v: f64, k: &str) -> Result<(), Fault> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -396,17 +404,9 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
         return Err((key("base_map_min_fraction"), "must be in 0..=1".into()));
     }
     positive(f64::from(r.dynamic_radius_m), "dynamic_radius_m")?;
-    for (k, v) in [
-        ("body_across_sigma_m", r.body_across_sigma_m),
-        ("body_top_sigma_m", r.body_top_sigma_m),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err((key(k), "must be >= 0".into()));
-        }
-    }
-    if !(r.ground_clearance_m.is_finite() && r.ground_clearance_m >= 0.0) {
-        return Err((key("ground_clearance_m"), "must be >= 0".into()));
-    }
+    non_negative(r.body_across_sigma_m, "body_across_sigma_m")?;
+    non_negative(r.body_top_sigma_m, "body_top_sigma_m")?;
+    non_negative(f64::from(r.ground_clearance_m), "ground_clearance_m")?;
     positive(f64::from(r.max_range_m), "max_range_m")?;
     positive(f64::from(r.cluster_tolerance_m), "cluster_tolerance_m")?;
     if r.cluster_min_points == 0 {
@@ -419,9 +419,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     if !(0.0..=1.0).contains(&r.vehicle_size_min_fraction) {
         return Err((key("vehicle_size_min_fraction"), "must be in 0..=1".into()));
     }
-    if !(r.vehicle_size_margin_m.is_finite() && r.vehicle_size_margin_m >= 0.0) {
-        return Err((key("vehicle_size_margin_m"), "must be >= 0".into()));
-    }
+    non_negative(f64::from(r.vehicle_size_margin_m), "vehicle_size_margin_m")?;
     if !r.body_centre_in_vehicle_m.iter().all(|v| v.is_finite()) {
         return Err((
             key("body_centre_in_vehicle_m"),
@@ -440,13 +438,9 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     if !(0.0..=1.0).contains(&g.min_inlier_ratio) {
         return Err((key("gicp.min_inlier_ratio"), "must be in 0..=1".into()));
     }
-    if !(g.min_relative_eigenvalue.is_finite() && g.min_relative_eigenvalue >= 0.0) {
-        return Err((key("gicp.min_relative_eigenvalue"), "must be >= 0".into()));
-    }
+    non_negative(g.min_relative_eigenvalue, "gicp.min_relative_eigenvalue")?;
     positive(g.max_shift_m, "gicp.max_shift_m")?;
-    if !(g.coverage_m.is_finite() && g.coverage_m >= 0.0) {
-        return Err((key("gicp.coverage_m"), "must be >= 0".into()));
-    }
+    non_negative(f64::from(g.coverage_m), "gicp.coverage_m")?;
     if let Some(k) = r.time_k
         && !(1..=50).contains(&k)
     {
@@ -467,16 +461,10 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     if !(0.0..=1.0).contains(&r.time_min_heading_normal) {
         return Err((key("time_min_heading_normal"), "must be in 0..=1".into()));
     }
-    if !(r.time_position_sigma_m.is_finite() && r.time_position_sigma_m >= 0.0) {
-        return Err((key("time_position_sigma_m"), "must be >= 0".into()));
-    }
-    if !(r.time_sigma_floor_ms.is_finite() && r.time_sigma_floor_ms >= 0.0) {
-        return Err((key("time_sigma_floor_ms"), "must be >= 0".into()));
-    }
+    non_negative(r.time_position_sigma_m, "time_position_sigma_m")?;
+    non_negative(r.time_sigma_floor_ms, "time_sigma_floor_ms")?;
     positive(r.mobile_clock_sigma_ms, "mobile_clock_sigma_ms")?;
-    if !(r.dynamic_ttl_s.is_finite() && r.dynamic_ttl_s >= 0.0) {
-        return Err((key("dynamic_ttl_s"), "must be >= 0".into()));
-    }
+    non_negative(r.dynamic_ttl_s, "dynamic_ttl_s")?;
     if r.output.as_os_str().is_empty() {
         return Err((key("output"), "must name a directory".into()));
     }

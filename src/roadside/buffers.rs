@@ -5,7 +5,7 @@
 use std::collections::VecDeque;
 
 use nalgebra::{UnitQuaternion, Vector3};
-use twinfuse_geo::Geodetic;
+use twinfuse_geo::{Geodetic, LocalEnu};
 use twinfuse_spatial::{IndexedCloud, Point};
 
 use super::preprocess::Motion;
@@ -179,7 +179,7 @@ impl NavHistory {
 
     /// The probe's forward speed and yaw rate at `t`: central differences over
     /// +-`half_ns` of the GNSS track (projected on the heading) and of the AHRS yaw. `None`
-    /// without fixes and attitudes on both sides.
+    /// without fixes and attitudes on both sides, or with fixes off the ellipsoid's range.
     pub fn motion_at(&self, t: Timestamp, half_ns: i64, max_age_ns: i64) -> Option<Motion> {
         let (t0, t1) = (t.saturating_add_ns(-half_ns), t.saturating_add_ns(half_ns));
         let (a, b) = (self.hint_at(t0, max_age_ns)?, self.hint_at(t1, max_age_ns)?);
@@ -188,16 +188,11 @@ impl NavHistory {
             self.attitude_at(t1, max_age_ns)?,
         );
         let dt = 2.0 * half_ns as f64 * 1e-9;
-        // The ellipsoid's radii of curvature at the fix (GRS80): over a metre the tangent
-        // plane is exact to micrometres, where a sphere would be 0.2 % off.
-        const A: f64 = 6_378_137.0;
-        const E2: f64 = 0.006_694_380_022_90;
-        let (pa, pb) = (a.position, b.position);
-        let (sin, cos) = pa.lat_deg.to_radians().sin_cos();
-        let w = (1.0 - E2 * sin * sin).sqrt();
-        let (meridian, prime) = (A * (1.0 - E2) / (w * w * w), A / w);
-        let north = (pb.lat_deg - pa.lat_deg).to_radians() * meridian;
-        let east = (pb.lon_deg - pa.lon_deg).to_radians() * prime * cos;
+        // The displacement in the tangent plane at the first fix (the AHRS yaw is ENU).
+        let d = LocalEnu::new(a.position)
+            .and_then(|enu| enu.forward(b.position))
+            .ok()?;
+        let (east, north) = (d.x, d.y);
         let (ya, yb) = (qa.euler_angles().2, qb.euler_angles().2);
         let yaw = ya + 0.5 * wrap(yb - ya);
         Some(Motion {

@@ -175,7 +175,6 @@ impl RoadsideStage {
                 rec.position_reason.clone().unwrap_or_default()
             ));
         }
-        self.stats.position_guaranteed += 1;
         let mut in_map = Vec::new();
         buffers::transform_into(&registered.map_t_levelled, &lev.points, &mut in_map);
         let mut mobile_ds = Vec::new();
@@ -225,10 +224,10 @@ impl RoadsideStage {
             rec.position_guaranteed = false;
             rec.time_guaranteed = false;
             rec.position_reason = Some(why.clone());
-            self.stats.position_guaranteed -= 1;
             self.stats.position_not_guaranteed += 1;
             return Err(format!("position: {why}"));
         }
+        self.stats.position_guaranteed += 1;
         if rec.time_guaranteed && rec.time_sigma_ns.is_none() {
             // No speed to turn the position's error into time: a time without a sigma is
             // not a guarantee.

@@ -237,7 +237,7 @@ mod tests {
     }
 
     #[test]
-    fn the_roof_is_the_median_of_the_top_band_and_needs_three_points() {
+    fn the_roof_is_the_median_of_the_top_band_and_needs_five_points() {
         // Side points up to 1.55 m, roof points at 1.60 +- 5 mm.
         let mut pts: Vec<Point> = (0..40).map(|k| [0.0, 0.0, k as f32 * 0.04]).collect();
         pts.extend([1.595f32, 1.6, 1.605, 1.6, 1.6].map(|z| [0.5, 0.0, z]));
