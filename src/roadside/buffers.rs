@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use twinfuse_geo::{Geodetic, LocalEnu};
-use twinfuse_spatial::{IndexedCloud, Point};
+use twinfuse_spatial::{GroundGrid, IndexedCloud, Point};
 
 use super::preprocess::Motion;
 use crate::batch::PointBatch;
@@ -31,6 +31,19 @@ impl FixedFrame {
             .iter()
             .filter_map(|&i| self.cloud.points().get(i as usize).copied())
             .collect()
+    }
+
+    /// The dynamic points less those under `ground`'s clearance: floor a vehicle shadowed
+    /// while the base map was built is "dynamic" for metres around it but is no object.
+    /// The second value counts the points dropped.
+    pub fn dynamic_objects(&self, ground: Option<(&GroundGrid, f32)>) -> (Vec<Point>, usize) {
+        let mut d = self.dynamic_points();
+        let before = d.len();
+        if let Some((g, clearance)) = ground.filter(|(_, c)| *c > 0.0) {
+            d.retain(|p| !g.is_ground(p, clearance));
+        }
+        let dropped = before - d.len();
+        (d, dropped)
     }
 }
 

@@ -85,14 +85,9 @@ impl RoadsideStage {
             return Err("no fixed frame stamped at the mobile stamp".into());
         };
         rec.cpu.preprocess_fixed_us = f0.preprocess_cpu_ns as f64 * 1e-3;
-        let mut dynamic0 = f0.dynamic_points();
-        if let Some(g) = &ready.ground
-            && s.ground_clearance_m > 0.0
-        {
-            let before = dynamic0.len();
-            dynamic0.retain(|p| !g.is_ground(p, s.ground_clearance_m));
-            rec.points.newly_seen_ground = before - dynamic0.len();
-        }
+        let ground = ready.ground.as_ref().map(|g| (g, s.ground_clearance_m));
+        let (dynamic0, newly_seen_ground) = f0.dynamic_objects(ground);
+        rec.points.newly_seen_ground = newly_seen_ground;
         lap.lap_ns();
         let initial = identify::identify_and_align(&dynamic0, hint.position, lev.enu_yaw, s);
         rec.cpu.identify_us = lap.lap_ns() as f64 * 1e-3;
@@ -182,7 +177,6 @@ impl RoadsideStage {
         // The body where the registration puts it: map <- vehicle from map <- LiDAR.
         let map_t_vehicle = registered.map_t_lidar * s.vehicle_t_lidar.inverse();
         let body = timeguard::body_box(&map_t_vehicle, &s.body_centre, s.vehicle_size_m);
-        let ground = ready.ground.as_ref().map(|g| (g, s.ground_clearance_m));
         let window =
             timeguard::TimeWindow::new(stamp, self.period_ns, s.time_k, &self.fixed, ground);
         let near = window.near_moving(&mobile_ds, s.time.max_distance, &body, s.time.body_gate);

@@ -55,13 +55,7 @@ impl<'a> TimeWindow<'a> {
             .collect();
         let dynamic = frames
             .iter()
-            .map(|(_, f)| {
-                let mut d = f.dynamic_points();
-                if let Some((g, clearance)) = ground.filter(|(_, c)| *c > 0.0) {
-                    d.retain(|p| !g.is_ground(p, clearance));
-                }
-                d
-            })
+            .map(|(_, f)| f.dynamic_objects(ground).0)
             .collect();
         Self {
             period_ns,
