@@ -134,6 +134,41 @@ fn a_moving_body_seen_from_the_corner_gives_the_sub_frame_offset() {
 }
 
 #[test]
+fn a_body_of_few_points_is_left_out() {
+    let probe = Probe {
+        start: [0.0, 0.0],
+        yaw: 20f64.to_radians(),
+        speed: M_PER_FRAME,
+    };
+    // 5 points/m^2 instead of 100: the same faces, a few hundred points in the window.
+    let frames: Vec<(i32, Vec<Point>)> = (-3..=3)
+        .map(|o| {
+            let faces = probe.seen_faces(f64::from(o), CORNER);
+            let pts = synthetic::sample(&faces, 5.0, 0.02, &mut Rng::new((70 + o) as u64));
+            (o, pts)
+        })
+        .collect();
+    let g = evaluate(&frames, probe.body(0.3, [0.0; 3]));
+    let required = TimeSettings::default().min_body_points;
+    assert!(
+        g.body_points > 0 && g.body_points < required,
+        "{}",
+        g.body_points
+    );
+    assert_eq!(
+        g.verdict,
+        TimeVerdict::NotGuaranteed(TimeReason::TooFewBodyPoints {
+            points: g.body_points,
+            required
+        })
+    );
+    // The same window at full density is guaranteed (the first test): only the count differs.
+    let dense = evaluate(&fixed_frames(&probe, CORNER), probe.body(0.3, [0.0; 3]));
+    assert!(dense.body_points >= required);
+    assert_eq!(dense.verdict, TimeVerdict::Guaranteed);
+}
+
+#[test]
 fn a_stationary_body_has_a_flat_curve() {
     let probe = Probe {
         start: [0.0, 0.0],

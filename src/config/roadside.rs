@@ -204,6 +204,10 @@ pub struct RoadsideConfig {
     /// heading)^2 is at least this: its motion along the heading is what shows the time.
     #[serde(default = "default_time_heading_normal")]
     pub time_min_heading_normal: f64,
+    /// The body enters the time guarantee when the window's fixed frames hold at least this
+    /// many of its points.
+    #[serde(default = "default_time_body_points")]
+    pub time_min_body_points: usize,
     /// The body's RMSE at the best offset at most this (m), or the time is not guaranteed.
     #[serde(default = "default_time_body_rmse")]
     pub time_max_body_rmse_m: f64,
@@ -275,6 +279,9 @@ fn default_time_body_gate() -> f32 {
 }
 fn default_time_heading_normal() -> f64 {
     twinfuse_spatial::TimeSettings::default().min_heading_normal
+}
+fn default_time_body_points() -> usize {
+    twinfuse_spatial::TimeSettings::default().min_body_points
 }
 fn default_time_body_rmse() -> f64 {
     twinfuse_spatial::TimeSettings::default().max_body_rmse

@@ -58,6 +58,9 @@ pub struct TimeSettings {
     /// Body feature test: mean over the window's body points of (face normal . heading)^2
     /// at least this, or the body is left out of the curve.
     pub min_heading_normal: f64,
+    /// Body points over the window's frames at least this, or the body is left out of the
+    /// curve: the minimum of a few hundred points scattered more than their statistics say.
+    pub min_body_points: usize,
     /// Body fit: RMSE (m) of the body points at the best offset at most this, or the
     /// registered pose disagrees with where the fixed scanner saw the body.
     pub max_body_rmse: f64,
@@ -74,6 +77,10 @@ impl Default for TimeSettings {
             feature_samples: 2000,
             body_gate: 1.0,
             min_heading_normal: 0.05,
+            // On the roadside scenario, bodies of 200-320 points over five frames (the far
+            // end of the loop) gave time errors up to 3.3 of their sigmas (2 of 19 false);
+            // from 350 points up none was beyond 0.9 sigma.
+            min_body_points: 400,
             // About a frame's travel at 1.5 m/s: a body seen where the box is lies within
             // noise and one frame's smear of its faces.
             // Three times the AVIA's 2 cm range noise. On the roadside scenario bodies where
@@ -116,6 +123,9 @@ pub enum TimeReason {
     /// heading (the body's displacement along its motion, which is what shows the time, is
     /// barely seen), and no mobile point was in the overlap to go on without it.
     FeaturePoorAlongHeading { heading_normal: f64, required: f64 },
+    /// The fixed frames of the window hold too few body points to show the time, and no
+    /// mobile point was in the overlap to go on without them.
+    TooFewBodyPoints { points: usize, required: usize },
     /// At the best offset the body points lie farther from the body box than a body seen
     /// where the registration put it would: the position and the fixed scanner disagree.
     BodyMisfit { rmse: f64, required: f64 },
@@ -224,6 +234,8 @@ impl TimeSettings {
         });
         // A body that cannot show the time is left out, so passers-by may still.
         let body_poor = heading_normal.is_some_and(|h| h < self.min_heading_normal);
+        let body_sparse = body_points > 0 && body_points < self.min_body_points;
+        let body_out = body_poor || body_sparse;
         let mut curve = Vec::with_capacity(offsets.len());
         let mut candidates = Vec::with_capacity(offsets.len());
         for (&offset, score) in offsets.iter().zip(&body_scores) {
@@ -244,7 +256,7 @@ impl TimeSettings {
                 None if overlap > 0 => continue,
                 None => (Vec::new(), 0),
             };
-            let own = if body_poor {
+            let own = if body_out {
                 Sums::default()
             } else {
                 score.sums
@@ -280,6 +292,10 @@ impl TimeSettings {
                     heading_normal: h,
                     required: self.min_heading_normal,
                 },
+                (Some(_), Some(_)) if body_sparse => TimeReason::TooFewBodyPoints {
+                    points: body_points,
+                    required: self.min_body_points,
+                },
                 (Some(_), _) => TimeReason::NoBodyPoints {
                     gate: self.body_gate,
                 },
@@ -296,7 +312,7 @@ impl TimeSettings {
         out.body_rmse = offsets
             .iter()
             .zip(&body_scores)
-            .find(|(o, s)| **o == fit.best && s.sums.n > 0 && !body_poor)
+            .find(|(o, s)| **o == fit.best && s.sums.n > 0 && !body_out)
             .map(|(_, s)| (s.sums.sum / s.sums.n as f64).sqrt());
         let best_cloud = frames
             .iter()
