@@ -22,6 +22,15 @@ struct Probe {
 }
 
 impl Probe {
+    /// Starting at the origin, heading `yaw_deg`.
+    fn from_origin(yaw_deg: f64, speed: f64) -> Probe {
+        Probe {
+            start: [0.0, 0.0],
+            yaw: yaw_deg.to_radians(),
+            speed,
+        }
+    }
+
     fn centre(&self, frames: f64) -> [f64; 2] {
         let d = self.speed * frames;
         [
@@ -63,10 +72,15 @@ impl Probe {
 
 /// Dynamic points of fixed frames -3..=3 (100 points/m^2, 2 cm noise).
 fn fixed_frames(probe: &Probe, scanner: [f64; 3]) -> Vec<(i32, Vec<Point>)> {
+    sampled_frames(probe, scanner, 100.0)
+}
+
+/// As [`fixed_frames`], at `density` points/m^2.
+fn sampled_frames(probe: &Probe, scanner: [f64; 3], density: f64) -> Vec<(i32, Vec<Point>)> {
     (-3..=3)
         .map(|o| {
             let faces = probe.seen_faces(f64::from(o), scanner);
-            let pts = synthetic::sample(&faces, 100.0, 0.02, &mut Rng::new((50 + o) as u64));
+            let pts = synthetic::sample(&faces, density, 0.02, &mut Rng::new((50 + o) as u64));
             (o, pts)
         })
         .collect()
@@ -92,11 +106,7 @@ const CORNER: [f64; 3] = [-10.0, -7.0, 4.0];
 
 #[test]
 fn a_moving_body_seen_from_the_corner_gives_the_sub_frame_offset() {
-    let probe = Probe {
-        start: [0.0, 0.0],
-        yaw: 20f64.to_radians(),
-        speed: M_PER_FRAME,
-    };
+    let probe = Probe::from_origin(20.0, M_PER_FRAME);
     let frames = fixed_frames(&probe, CORNER);
     for true_offset in [0.0, 0.3, -0.45, 1.2, -1.7] {
         // The registration's pose, 1 cm off.
@@ -135,19 +145,9 @@ fn a_moving_body_seen_from_the_corner_gives_the_sub_frame_offset() {
 
 #[test]
 fn a_body_of_few_points_is_left_out() {
-    let probe = Probe {
-        start: [0.0, 0.0],
-        yaw: 20f64.to_radians(),
-        speed: M_PER_FRAME,
-    };
+    let probe = Probe::from_origin(20.0, M_PER_FRAME);
     // 5 points/m^2 instead of 100: the same faces, a few hundred points in the window.
-    let frames: Vec<(i32, Vec<Point>)> = (-3..=3)
-        .map(|o| {
-            let faces = probe.seen_faces(f64::from(o), CORNER);
-            let pts = synthetic::sample(&faces, 5.0, 0.02, &mut Rng::new((70 + o) as u64));
-            (o, pts)
-        })
-        .collect();
+    let frames = sampled_frames(&probe, CORNER, 5.0);
     let g = evaluate(&frames, probe.body(0.3, [0.0; 3]));
     let required = TimeSettings::default().min_body_points;
     assert!(
@@ -170,11 +170,7 @@ fn a_body_of_few_points_is_left_out() {
 
 #[test]
 fn a_stationary_body_has_a_flat_curve() {
-    let probe = Probe {
-        start: [0.0, 0.0],
-        yaw: 20f64.to_radians(),
-        speed: 0.0,
-    };
+    let probe = Probe::from_origin(20.0, 0.0);
     let frames = fixed_frames(&probe, CORNER);
     let g = evaluate(&frames, probe.body(0.0, [0.0; 3]));
     eprintln!("stationary: ratio {:.3}, {:?}", g.ratio, g.verdict);
@@ -198,11 +194,7 @@ fn a_stationary_body_has_a_flat_curve() {
 #[test]
 fn a_body_seen_only_side_on_is_feature_poor_along_its_heading() {
     // Driving east, the scanner due south below the roof: only the right side is seen.
-    let probe = Probe {
-        start: [0.0, 0.0],
-        yaw: 0.0,
-        speed: M_PER_FRAME,
-    };
+    let probe = Probe::from_origin(0.0, M_PER_FRAME);
     let frames = fixed_frames(&probe, [0.0, -12.0, 1.0]);
     let g = evaluate(&frames, probe.body(0.4, [0.0; 3]));
     eprintln!(
@@ -222,11 +214,7 @@ fn a_body_seen_only_side_on_is_feature_poor_along_its_heading() {
 
 #[test]
 fn no_body_point_within_the_gate_says_so() {
-    let probe = Probe {
-        start: [0.0, 0.0],
-        yaw: 0.0,
-        speed: M_PER_FRAME,
-    };
+    let probe = Probe::from_origin(0.0, M_PER_FRAME);
     let frames = fixed_frames(&probe, CORNER);
     let far = probe.body(0.0, [5.0, 0.0, 0.0]);
     let g = evaluate(&frames, far);
@@ -240,11 +228,7 @@ fn no_body_point_within_the_gate_says_so() {
 #[test]
 fn passers_by_and_the_body_pool_into_one_curve() {
     // A car passing 5 m/s beside the probe, seen by both systems, and the probe's body.
-    let probe = Probe {
-        start: [0.0, 0.0],
-        yaw: 0.0,
-        speed: M_PER_FRAME,
-    };
+    let probe = Probe::from_origin(0.0, M_PER_FRAME);
     let true_offset = 0.6;
     let car = |frames: f64| synthetic::boxed([-6.0 + 0.5 * frames, 4.0], [4.4, 1.8, 1.5], 0.0, 0.0);
     let fixed: Vec<(i32, IndexedCloud)> = (-3..=3)
@@ -294,11 +278,7 @@ fn passers_by_and_the_body_pool_into_one_curve() {
 
 #[test]
 fn a_body_placed_off_where_the_scanner_saw_it_does_not_fit() {
-    let probe = Probe {
-        start: [0.0, 0.0],
-        yaw: 20f64.to_radians(),
-        speed: M_PER_FRAME,
-    };
+    let probe = Probe::from_origin(20.0, M_PER_FRAME);
     let frames = fixed_frames(&probe, CORNER);
     // The registration slid 0.5 m across the heading (20 deg: across is (-sin, cos)).
     let (s, c) = 20f64.to_radians().sin_cos();
