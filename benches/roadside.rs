@@ -1,6 +1,7 @@
 //! The roadside guarantee stage per step and as a whole tick, on the synthetic street with
 //! about 24 000 fixed + 24 000 mobile points per frame (100 ms of two 240 000 points/s
-//! Livox), beside a memcpy of the same points; in thread CPU time.
+//! Livox), beside a memcpy of the same points; in wall time (what the loop waits for: the
+//! heavy steps run on rayon's pool, on both cores) and in the process's CPU time.
 
 use std::hint::black_box;
 
@@ -20,7 +21,7 @@ use twinfuse_spatial::{BaseMap, IndexedCloud, Point, VoxelGrid};
 
 #[path = "support/cpu_time.rs"]
 mod cpu_time;
-use cpu_time::ThreadCpuTime;
+use cpu_time::ProcessCpuTime;
 
 const POINTS: usize = 24_000;
 /// Frames generated; the bench of the whole tick cycles through them.
@@ -294,13 +295,18 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     g.finish();
 }
 
-fn cpu(c: &mut Criterion<ThreadCpuTime>) {
+fn wall(c: &mut Criterion) {
+    bench(c, "roadside");
+}
+
+fn cpu(c: &mut Criterion<ProcessCpuTime>) {
     bench(c, "roadside_cpu");
 }
 
+criterion_group!(wall_time, wall);
 criterion_group! {
     name = cpu_time;
-    config = Criterion::default().with_measurement(ThreadCpuTime);
+    config = Criterion::default().with_measurement(ProcessCpuTime);
     targets = cpu
 }
-criterion_main!(cpu_time);
+criterion_main!(wall_time, cpu_time);

@@ -5,6 +5,7 @@
 use std::num::NonZero;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use rayon::prelude::*;
 
 use crate::cloud::{IndexedCloud, Point};
 
@@ -97,14 +98,17 @@ pub fn plane_covariances(
     k: NonZero<usize>,
     hint_radius: f32,
 ) -> Vec<Matrix3<f64>> {
-    let mut scratch = Vec::with_capacity(k.get());
+    // Each point on its own: the result is the same on any number of threads.
     cloud
         .points()
-        .iter()
-        .map(|p| {
-            local_shape(cloud, p, k, hint_radius, &mut scratch)
-                .map_or_else(Matrix3::identity, |s| s.regularised())
-        })
+        .par_iter()
+        .map_init(
+            || Vec::with_capacity(k.get()),
+            |scratch, p| {
+                local_shape(cloud, p, k, hint_radius, scratch)
+                    .map_or_else(Matrix3::identity, |s| s.regularised())
+            },
+        )
         .collect()
 }
 

@@ -6,6 +6,7 @@
 use std::num::NonZero;
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3, Vector6};
+use rayon::prelude::*;
 use thiserror::Error;
 
 use crate::cloud::{IndexedCloud, Point};
@@ -317,6 +318,9 @@ impl Gicp {
     }
 
     /// Finds correspondences at `t` (kept in `pairs`) and accumulates H, b and the cost.
+    /// The source is cut into fixed blocks of [`BLOCK`] points that are linearised in
+    /// parallel and summed in block order, so the result has the same bits on any number of
+    /// threads (replays must be reproducible).
     fn linearise(
         &self,
         target: &GicpCloud,
@@ -325,51 +329,32 @@ impl Gicp {
         pairs: &mut Vec<(u32, u32)>,
     ) -> Linearised {
         pairs.clear();
-        let r = t.rotation.to_rotation_matrix().into_inner();
-        let tr = t.translation.vector;
-        let max_sq = (self.max_correspondence * self.max_correspondence) as f32;
-        let rt = r.transpose();
-        // Blocks of H and b. In the source frame J = R [[p]x, -I], so with
-        // M' = R^T M R = (R^T C_t R + C_s)^-1 and r' = R^T r the blocks are [p]x^T M' [p]x,
-        // -[p]x^T M', M' and [p]x^T M' r', -M' r': a third fewer flops than the 3x6 form.
-        let (mut h_rr, mut h_rt, mut h_tt) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
-        let (mut b_r, mut b_t) = (Vector3::zeros(), Vector3::zeros());
-        let mut error = 0.0;
-        let mut sum = Vector3::zeros();
-        let mut sum_sq = Vector3::zeros();
-        for (i, (p, cs)) in source.cloud.points().iter().zip(&source.covs).enumerate() {
-            let ps = to_vec(p);
-            let q = r * ps + tr;
-            let query = [q.x as f32, q.y as f32, q.z as f32];
-            let Some((j, d2)) = target.cloud.nearest(&query) else {
-                break;
-            };
-            if d2 > max_sq {
-                continue;
-            }
-            let (Some(pt), Some(ct)) = (
-                target.cloud.points().get(j as usize),
-                target.covs.get(j as usize),
-            ) else {
-                continue;
-            };
-            let Some(m) = (rt * ct * r + cs).try_inverse() else {
-                continue;
-            };
-            let res = rt * (to_vec(pt) - q);
-            let px = skew(&ps);
-            let a = px.transpose() * m;
-            let m_res = m * res;
-            h_rr += a * px;
-            h_rt -= a;
-            h_tt += m;
-            b_r += a * res;
-            b_t -= m_res;
-            error += res.dot(&m_res);
-            sum += ps;
-            sum_sq += ps.component_mul(&ps);
-            pairs.push((i as u32, j));
+        let points = source.cloud.points();
+        let blocks: Vec<Block> = if target.cloud.is_empty() {
+            Vec::new()
+        } else {
+            points
+                .par_chunks(BLOCK)
+                .zip(source.covs.par_chunks(BLOCK))
+                .enumerate()
+                .map(|(k, (p, c))| self.linearise_block(target, t, k * BLOCK, p, c))
+                .collect()
+        };
+        let mut acc = Sums::default();
+        for block in &blocks {
+            acc.add(&block.sums);
+            pairs.extend_from_slice(&block.pairs);
         }
+        let Sums {
+            h_rr,
+            h_rt,
+            h_tt,
+            b_r,
+            b_t,
+            error,
+            sum,
+            sum_sq,
+        } = acc;
         let mut h = Matrix6::zeros();
         h.fixed_view_mut::<3, 3>(0, 0).copy_from(&h_rr);
         h.fixed_view_mut::<3, 3>(0, 3).copy_from(&h_rt);
@@ -397,6 +382,60 @@ impl Gicp {
         }
     }
 
+    /// One block of source points, the first of which has index `first`.
+    fn linearise_block(
+        &self,
+        target: &GicpCloud,
+        t: &Isometry3<f64>,
+        first: usize,
+        points: &[Point],
+        covs: &[Matrix3<f64>],
+    ) -> Block {
+        let r = t.rotation.to_rotation_matrix().into_inner();
+        let tr = t.translation.vector;
+        let max_sq = (self.max_correspondence * self.max_correspondence) as f32;
+        let rt = r.transpose();
+        // Blocks of H and b. In the source frame J = R [[p]x, -I], so with
+        // M' = R^T M R = (R^T C_t R + C_s)^-1 and r' = R^T r the blocks are [p]x^T M' [p]x,
+        // -[p]x^T M', M' and [p]x^T M' r', -M' r': a third fewer flops than the 3x6 form.
+        let mut s = Sums::default();
+        let mut pairs = Vec::with_capacity(points.len());
+        for (i, (p, cs)) in points.iter().zip(covs).enumerate() {
+            let ps = to_vec(p);
+            let q = r * ps + tr;
+            let query = [q.x as f32, q.y as f32, q.z as f32];
+            let Some((j, d2)) = target.cloud.nearest(&query) else {
+                break;
+            };
+            if d2 > max_sq {
+                continue;
+            }
+            let (Some(pt), Some(ct)) = (
+                target.cloud.points().get(j as usize),
+                target.covs.get(j as usize),
+            ) else {
+                continue;
+            };
+            let Some(m) = (rt * ct * r + cs).try_inverse() else {
+                continue;
+            };
+            let res = rt * (to_vec(pt) - q);
+            let px = skew(&ps);
+            let a = px.transpose() * m;
+            let m_res = m * res;
+            s.h_rr += a * px;
+            s.h_rt -= a;
+            s.h_tt += m;
+            s.b_r += a * res;
+            s.b_t -= m_res;
+            s.error += res.dot(&m_res);
+            s.sum += ps;
+            s.sum_sq += ps.component_mul(&ps);
+            pairs.push(((first + i) as u32, j));
+        }
+        Block { sums: s, pairs }
+    }
+
     /// The cost at `t` over fixed correspondences.
     fn evaluate(
         &self,
@@ -408,24 +447,80 @@ impl Gicp {
         let r = t.rotation.to_rotation_matrix().into_inner();
         let rt = r.transpose();
         let tr = t.translation.vector;
-        let mut error = 0.0;
-        for &(i, j) in pairs {
-            let (Some(ps), Some(cs), Some(pt), Some(ct)) = (
-                source.cloud.points().get(i as usize),
-                source.covs.get(i as usize),
-                target.cloud.points().get(j as usize),
-                target.covs.get(j as usize),
-            ) else {
-                continue;
-            };
-            let Some(m) = (rt * ct * r + cs).try_inverse() else {
-                continue;
-            };
-            let res = rt * (to_vec(pt) - (r * to_vec(ps) + tr));
-            error += res.dot(&(m * res));
-        }
-        error
+        // Blocks summed in order, as in `linearise`: the same bits on any number of threads.
+        let block_error = |block: &[(u32, u32)]| {
+            let mut error = 0.0;
+            for &(i, j) in block {
+                let (Some(ps), Some(cs), Some(pt), Some(ct)) = (
+                    source.cloud.points().get(i as usize),
+                    source.covs.get(i as usize),
+                    target.cloud.points().get(j as usize),
+                    target.covs.get(j as usize),
+                ) else {
+                    continue;
+                };
+                let Some(m) = (rt * ct * r + cs).try_inverse() else {
+                    continue;
+                };
+                let res = rt * (to_vec(pt) - (r * to_vec(ps) + tr));
+                error += res.dot(&(m * res));
+            }
+            error
+        };
+        let errors: Vec<f64> = pairs.par_chunks(BLOCK).map(block_error).collect();
+        errors.iter().sum()
     }
+}
+
+/// Source points per block of the parallel linearisation: a few hundred microseconds of
+/// work, enough to keep the scheduling cost small, and 20-50 blocks for a roadside frame.
+const BLOCK: usize = 512;
+
+/// The sums of one block's correspondences (H in blocks, b, the cost, the inlier moments).
+#[derive(Clone, Copy)]
+struct Sums {
+    h_rr: Matrix3<f64>,
+    h_rt: Matrix3<f64>,
+    h_tt: Matrix3<f64>,
+    b_r: Vector3<f64>,
+    b_t: Vector3<f64>,
+    error: f64,
+    sum: Vector3<f64>,
+    sum_sq: Vector3<f64>,
+}
+
+impl Default for Sums {
+    fn default() -> Self {
+        Sums {
+            h_rr: Matrix3::zeros(),
+            h_rt: Matrix3::zeros(),
+            h_tt: Matrix3::zeros(),
+            b_r: Vector3::zeros(),
+            b_t: Vector3::zeros(),
+            error: 0.0,
+            sum: Vector3::zeros(),
+            sum_sq: Vector3::zeros(),
+        }
+    }
+}
+
+impl Sums {
+    fn add(&mut self, o: &Sums) {
+        self.h_rr += o.h_rr;
+        self.h_rt += o.h_rt;
+        self.h_tt += o.h_tt;
+        self.b_r += o.b_r;
+        self.b_t += o.b_t;
+        self.error += o.error;
+        self.sum += o.sum;
+        self.sum_sq += o.sum_sq;
+    }
+}
+
+/// One block's sums and its correspondences (source index, target index).
+struct Block {
+    sums: Sums,
+    pairs: Vec<(u32, u32)>,
 }
 
 #[inline]
