@@ -3,7 +3,8 @@
 //! returns its IMU sample, and counts packets, types and every error in [`DecodeStats`].
 
 use crate::data::imu::ImuSample;
-use crate::data::points::{PointBuffer, Spread, append};
+use crate::data::kernel::append;
+use crate::data::points::{PointBuffer, Spread};
 use crate::data::time::{ClockKind, SensorTime};
 use crate::data::{DataHeader, DataPacket, DataType, TimestampType};
 use crate::device::{DeviceType, PointTiming};

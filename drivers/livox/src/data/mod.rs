@@ -1,10 +1,11 @@
 //! SDK 1 point and IMU data packets: the 18-byte header view ([`DataPacket`], [`DataHeader`]),
-//! sensor timestamps with their clock kind ([`time`]), the point kernels that fill
+//! sensor timestamps with their clock kind ([`time`]), the point kernels (`kernel`) that fill
 //! caller-owned buffers ([`points`]), raw samples for round trips and the emulator ([`raw`]),
 //! IMU samples ([`imu`]) and the emit side ([`emit`]).
 
 pub mod emit;
 pub mod imu;
+pub(crate) mod kernel;
 pub mod points;
 pub mod raw;
 pub mod time;
