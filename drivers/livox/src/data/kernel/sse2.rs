@@ -14,27 +14,22 @@ use core::mem::MaybeUninit;
 
 use crate::data::points::PointBuffer;
 
-/// The spare capacity of the five per-return columns, the first `rows` rows of each.
+/// The spare capacity of the five per-return columns.
 pub(super) struct Spare<'a> {
-    pub(super) x: &'a mut [MaybeUninit<f32>],
-    pub(super) y: &'a mut [MaybeUninit<f32>],
-    pub(super) z: &'a mut [MaybeUninit<f32>],
-    pub(super) refl: &'a mut [MaybeUninit<u8>],
-    pub(super) tag: &'a mut [MaybeUninit<u8>],
+    x: &'a mut [MaybeUninit<f32>],
+    y: &'a mut [MaybeUninit<f32>],
+    z: &'a mut [MaybeUninit<f32>],
+    refl: &'a mut [MaybeUninit<u8>],
+    tag: &'a mut [MaybeUninit<u8>],
 }
 
-/// Rows the vector kernels write for a payload of `returns` returns: whole groups of four,
-/// as far as every column's spare capacity goes (the caller reserved it; this only makes
-/// sure).
-pub(super) fn vector_rows(out: &mut PointBuffer, returns: usize) -> usize {
-    let spare = |cap: usize, len: usize| cap - len;
-    let room = spare(out.x_mm.capacity(), out.x_mm.len())
-        .min(spare(out.y_mm.capacity(), out.y_mm.len()))
-        .min(spare(out.z_mm.capacity(), out.z_mm.len()))
-        .min(spare(out.reflectivity.capacity(), out.reflectivity.len()))
-        .min(spare(out.tag.capacity(), out.tag.len()));
-    let rows = returns.min(room);
-    rows - rows % 4
+/// Rows j..j + N of every column.
+pub(super) struct Rows<'a, const N: usize> {
+    pub(super) x: &'a mut [MaybeUninit<f32>; N],
+    pub(super) y: &'a mut [MaybeUninit<f32>; N],
+    pub(super) z: &'a mut [MaybeUninit<f32>; N],
+    pub(super) refl: &'a mut [MaybeUninit<u8>; N],
+    pub(super) tag: &'a mut [MaybeUninit<u8>; N],
 }
 
 impl Spare<'_> {
@@ -47,6 +42,21 @@ impl Spare<'_> {
             tag: out.tag.spare_capacity_mut(),
         }
     }
+
+    /// Rows j..j + N, if every column has room for them.
+    #[inline(always)]
+    pub(super) fn rows<const N: usize>(&mut self, j: usize) -> Option<Rows<'_, N>> {
+        fn run<T, const N: usize>(c: &mut [T], j: usize) -> Option<&mut [T; N]> {
+            c.get_mut(j..)?.first_chunk_mut::<N>()
+        }
+        Some(Rows {
+            x: run(self.x, j)?,
+            y: run(self.y, j)?,
+            z: run(self.z, j)?,
+            refl: run(self.refl, j)?,
+            tag: run(self.tag, j)?,
+        })
+    }
 }
 
 /// Makes the first `rows` spare rows of every column part of it.
@@ -54,14 +64,37 @@ impl Spare<'_> {
 /// # Safety
 /// Every one of those rows was written in every column.
 pub(super) unsafe fn commit(out: &mut PointBuffer, rows: usize) {
-    // SAFETY: the caller wrote rows len..len + rows of each column, which lie within its
-    // capacity (`vector_rows`), so they are initialized values of the element type.
+    // SAFETY: the caller wrote rows len..len + rows of each column's spare capacity, so
+    // they are within the capacity and initialized.
     unsafe {
         out.x_mm.set_len(out.x_mm.len() + rows);
         out.y_mm.set_len(out.y_mm.len() + rows);
         out.z_mm.set_len(out.z_mm.len() + rows);
         out.reflectivity.set_len(out.reflectivity.len() + rows);
         out.tag.set_len(out.tag.len() + rows);
+    }
+}
+
+/// The bytes of 16 returns from return j on, where a 16-byte load at each of them stays
+/// inside the payload: 15 P + 16 bytes at least (the invariant the unchecked loads use).
+#[derive(Clone, Copy)]
+pub(super) struct Block<'a, const P: usize>(&'a [u8]);
+
+impl<'a, const P: usize> Block<'a, P> {
+    #[inline(always)]
+    pub(super) fn at(payload: &'a [u8], j: usize) -> Option<Self> {
+        let b = payload.get(j * P..)?;
+        (b.len() >= 15 * P + 16).then_some(Block(b))
+    }
+
+    /// The 16 bytes from the start of return `i` of the block, `i < 16`.
+    #[target_feature(enable = "sse2")]
+    #[inline]
+    pub(super) fn load(self, i: usize) -> __m128i {
+        let i = i & 15;
+        // SAFETY: i * P + 16 <= 15 P + 16 <= the block's length (`Block::at`), so the 16
+        // bytes are inside it; `_mm_loadu_si128` has no alignment need.
+        unsafe { _mm_loadu_si128(self.0.as_ptr().add(i * P).cast()) }
     }
 }
 
@@ -75,41 +108,89 @@ pub(super) unsafe fn cartesian<const P: usize, const TAG: bool>(
     payload: &[u8],
     out: &mut PointBuffer,
 ) -> (usize, u64) {
-    let rows = vector_rows(out, payload.len() / P);
+    let n = payload.len() / P;
     let mut spare = Spare::of(out);
     let mut none = _mm_setzero_si128();
     let mut j = 0;
-    while j + 16 <= rows {
-        let q = [0, 4, 8, 12].map(|o| quad::<P>(payload, j + o));
-        for (o, w) in q.iter().enumerate() {
-            store_xyz(&mut spare, j + 4 * o, w);
-            none = count_none(none, w);
-        }
-        let (refl, tag) = bytes16::<TAG>(&q);
-        store_bytes16(&mut spare, j, refl, tag);
+    while j + 16 <= n {
+        let (Some(block), Some(rows)) = (Block::<P>::at(payload, j), spare.rows::<16>(j)) else {
+            break;
+        };
+        none = sixteen::<P, TAG>(block, rows, none);
         j += 16;
     }
-    none = groups_of_four::<P, TAG>(payload, &mut spare, j, rows, none);
-    // SAFETY: rows 0..rows of every column were written above: the 16-groups up to `j`,
-    // then the 4-groups up to `rows` (a multiple of 4), each group every column.
-    unsafe { commit(out, rows) };
-    (rows, lane_sum(none))
+    let (j, none) = groups_of_four::<P, TAG>(payload, &mut spare, j, none);
+    // SAFETY: every row below `j` was written in every column: by `sixteen` for each group
+    // of 16 taken above, then by `groups_of_four`, which returns where it stopped.
+    unsafe { commit(out, j) };
+    (j, lane_sum(none))
 }
 
-/// Returns `j..rows` (a multiple of 4 apart) in groups of four; used by both kernels.
+/// Returns j..j + 16: four quads transposed, x, y, z converted and stored, reflectivity and
+/// tag packed to 16 bytes each.
+#[target_feature(enable = "sse2")]
+#[inline]
+fn sixteen<const P: usize, const TAG: bool>(
+    b: Block<'_, P>,
+    rows: Rows<'_, 16>,
+    mut none: __m128i,
+) -> __m128i {
+    let q =
+        [0, 4, 8, 12].map(|i| transpose(b.load(i), b.load(i + 1), b.load(i + 2), b.load(i + 3)));
+    for (k, w) in q.iter().enumerate() {
+        let at = 4 * k;
+        for (col, v) in [&mut *rows.x, &mut *rows.y, &mut *rows.z]
+            .into_iter()
+            .zip(w)
+        {
+            // SAFETY: elements at..at + 4 of a 16-element run (k < 4); unaligned store.
+            unsafe { _mm_storeu_ps(col.as_mut_ptr().add(at).cast(), _mm_cvtepi32_ps(*v)) };
+        }
+        none = count_none(none, w);
+    }
+    let mask = _mm_set1_epi32(0xFF);
+    let pack = |s: [__m128i; 4]| {
+        let lo = _mm_packs_epi32(_mm_and_si128(s[0], mask), _mm_and_si128(s[1], mask));
+        let hi = _mm_packs_epi32(_mm_and_si128(s[2], mask), _mm_and_si128(s[3], mask));
+        _mm_packus_epi16(lo, hi)
+    };
+    let word3 = [q[0][3], q[1][3], q[2][3], q[3][3]];
+    let refl = pack(word3);
+    let tag = if TAG {
+        pack(word3.map(|w| _mm_srli_epi32::<8>(w)))
+    } else {
+        _mm_setzero_si128()
+    };
+    // SAFETY: 16-byte runs; unaligned stores.
+    unsafe {
+        _mm_storeu_si128(rows.refl.as_mut_ptr().cast(), refl);
+        _mm_storeu_si128(rows.tag.as_mut_ptr().cast(), tag);
+    }
+    none
+}
+
+/// Returns from `j` on in groups of four (used by both kernels for what is left after the
+/// groups of 16); gives the row it stopped at (a whole group is written or none of it).
 #[target_feature(enable = "sse2")]
 #[inline]
 pub(super) fn groups_of_four<const P: usize, const TAG: bool>(
     payload: &[u8],
     spare: &mut Spare<'_>,
     mut j: usize,
-    rows: usize,
     mut none: __m128i,
-) -> __m128i {
+) -> (usize, __m128i) {
+    let n = payload.len() / P;
     let mask = _mm_set1_epi32(0xFF);
-    while j + 4 <= rows {
-        let w = quad::<P>(payload, j);
-        store_xyz(spare, j, &w);
+    while j + 4 <= n {
+        let Some(rows) = spare.rows::<4>(j) else {
+            break;
+        };
+        let [a, b, c, d] = [0, 1, 2, 3].map(|i| load::<P>(payload, j + i));
+        let w = transpose(a, b, c, d);
+        for (col, v) in [rows.x, rows.y, rows.z].into_iter().zip(&w) {
+            // SAFETY: a 4-element run; unaligned store.
+            unsafe { _mm_storeu_ps(col.as_mut_ptr().cast(), _mm_cvtepi32_ps(*v)) };
+        }
         none = count_none(none, &w);
         let refl = _mm_and_si128(w[3], mask);
         let tag = if TAG {
@@ -117,23 +198,34 @@ pub(super) fn groups_of_four<const P: usize, const TAG: bool>(
         } else {
             _mm_setzero_si128()
         };
-        put4(spare.refl.get_mut(j..j + 4), low_bytes(refl));
-        put4(spare.tag.get_mut(j..j + 4), low_bytes(tag));
+        put4(rows.refl, low_bytes(refl));
+        put4(rows.tag, low_bytes(tag));
         j += 4;
     }
-    none
+    (j, none)
 }
 
-/// The 16 bytes from the start of return `j`. The last return of a payload has fewer than
-/// 16 bytes behind it; that one is read through a zero-padded copy.
+/// The 16 bytes from the start of return `j` (bounds checked). The last return of a
+/// payload has fewer than 16 bytes behind it: it is read as the payload's last 16 bytes
+/// shifted down, or through a zero-padded copy when the payload is shorter than that.
 #[target_feature(enable = "sse2")]
 #[inline]
-pub(super) fn load<const P: usize>(payload: &[u8], j: usize) -> __m128i {
-    match payload.get(j * P..).and_then(|s| s.first_chunk::<16>()) {
+fn load<const P: usize>(payload: &[u8], j: usize) -> __m128i {
+    let rest = payload.get(j * P..).unwrap_or_default();
+    if let Some(b) = rest.first_chunk::<16>() {
         // SAFETY: `b` is 16 readable bytes; `_mm_loadu_si128` has no alignment need.
-        Some(b) => unsafe { _mm_loadu_si128(b.as_ptr().cast()) },
-        None => load_padded(payload.get(j * P..).unwrap_or_default()),
+        return unsafe { _mm_loadu_si128(b.as_ptr().cast()) };
     }
+    if let (true, Some(b)) = (rest.len() == P, payload.last_chunk::<16>()) {
+        // SAFETY: as above.
+        let v = unsafe { _mm_loadu_si128(b.as_ptr().cast()) };
+        match P {
+            13 => return _mm_srli_si128::<3>(v),
+            14 => return _mm_srli_si128::<2>(v),
+            _ => {}
+        }
+    }
+    load_padded(rest)
 }
 
 #[cold]
@@ -146,17 +238,11 @@ fn load_padded(rest: &[u8]) -> __m128i {
     unsafe { _mm_loadu_si128(b.as_ptr().cast()) }
 }
 
-/// Returns j..j + 4 as [x, y, z, word 3] of the four (word 3: reflectivity in its low
-/// byte, then the tag or the next return's first bytes).
+/// Four returns' 16 bytes each -> [x, y, z, word 3] of the four (word 3: reflectivity in
+/// its low byte, then the tag or the next return's first bytes).
 #[target_feature(enable = "sse2")]
 #[inline]
-pub(super) fn quad<const P: usize>(payload: &[u8], j: usize) -> [__m128i; 4] {
-    let (a, b, c, d) = (
-        load::<P>(payload, j),
-        load::<P>(payload, j + 1),
-        load::<P>(payload, j + 2),
-        load::<P>(payload, j + 3),
-    );
+pub(super) fn transpose(a: __m128i, b: __m128i, c: __m128i, d: __m128i) -> [__m128i; 4] {
     let (ab_lo, cd_lo) = (_mm_unpacklo_epi32(a, b), _mm_unpacklo_epi32(c, d));
     let (ab_hi, cd_hi) = (_mm_unpackhi_epi32(a, b), _mm_unpackhi_epi32(c, d));
     [
@@ -171,7 +257,7 @@ pub(super) fn quad<const P: usize>(payload: &[u8], j: usize) -> [__m128i; 4] {
 /// nothing else does, so this is the f32 test too).
 #[target_feature(enable = "sse2")]
 #[inline]
-pub(super) fn count_none(none: __m128i, w: &[__m128i; 4]) -> __m128i {
+fn count_none(none: __m128i, w: &[__m128i; 4]) -> __m128i {
     let xyz = _mm_or_si128(_mm_or_si128(w[0], w[1]), w[2]);
     _mm_sub_epi32(none, _mm_cmpeq_epi32(xyz, _mm_setzero_si128()))
 }
@@ -185,55 +271,6 @@ pub(super) fn lane_sum(v: __m128i) -> u64 {
     u64::from(_mm_cvtsi128_si32(s).unsigned_abs())
 }
 
-/// x, y, z of returns j..j + 4, converted i32 -> f32 (round to nearest, as `as f32`).
-#[target_feature(enable = "sse2")]
-#[inline]
-fn store_xyz(spare: &mut Spare<'_>, j: usize, w: &[__m128i; 4]) {
-    for (col, v) in [&mut spare.x, &mut spare.y, &mut spare.z]
-        .into_iter()
-        .zip(w)
-    {
-        if let Some(run) = col.get_mut(j..j + 4) {
-            // SAFETY: `run` is 4 writable f32; `_mm_storeu_ps` has no alignment need.
-            unsafe { _mm_storeu_ps(run.as_mut_ptr().cast(), _mm_cvtepi32_ps(*v)) };
-        }
-    }
-}
-
-/// The low byte of each 32-bit lane of four 16-return quads' word 3 (reflectivity), and of
-/// that word shifted by 8 (tag; 0 without tags), as 16 bytes each.
-#[target_feature(enable = "sse2")]
-#[inline]
-fn bytes16<const TAG: bool>(q: &[[__m128i; 4]; 4]) -> (__m128i, __m128i) {
-    let mask = _mm_set1_epi32(0xFF);
-    let pack = |s: [__m128i; 4]| {
-        let lo = _mm_packs_epi32(_mm_and_si128(s[0], mask), _mm_and_si128(s[1], mask));
-        let hi = _mm_packs_epi32(_mm_and_si128(s[2], mask), _mm_and_si128(s[3], mask));
-        _mm_packus_epi16(lo, hi)
-    };
-    let refl = pack([q[0][3], q[1][3], q[2][3], q[3][3]]);
-    let tag = if TAG {
-        pack([q[0][3], q[1][3], q[2][3], q[3][3]].map(|w| _mm_srli_epi32::<8>(w)))
-    } else {
-        _mm_setzero_si128()
-    };
-    (refl, tag)
-}
-
-#[target_feature(enable = "sse2")]
-#[inline]
-fn store_bytes16(spare: &mut Spare<'_>, j: usize, refl: __m128i, tag: __m128i) {
-    for (col, v) in [&mut spare.refl, &mut spare.tag]
-        .into_iter()
-        .zip([refl, tag])
-    {
-        if let Some(run) = col.get_mut(j..j + 16) {
-            // SAFETY: `run` is 16 writable bytes; unaligned store.
-            unsafe { _mm_storeu_si128(run.as_mut_ptr().cast(), v) };
-        }
-    }
-}
-
 /// The low bytes of four 32-bit lanes holding values 0..=255.
 #[target_feature(enable = "sse2")]
 #[inline]
@@ -242,12 +279,8 @@ fn low_bytes(v: __m128i) -> [u8; 4] {
     _mm_cvtsi128_si32(_mm_packus_epi16(_mm_packs_epi32(v, z), z)).to_le_bytes()
 }
 
-#[target_feature(enable = "sse2")]
-#[inline]
-fn put4(run: Option<&mut [MaybeUninit<u8>]>, b: [u8; 4]) {
-    if let Some(run) = run {
-        run.iter_mut().zip(b).for_each(|(d, s)| {
-            d.write(s);
-        });
-    }
+fn put4(run: &mut [MaybeUninit<u8>; 4], b: [u8; 4]) {
+    run.iter_mut().zip(b).for_each(|(d, s)| {
+        d.write(s);
+    });
 }
