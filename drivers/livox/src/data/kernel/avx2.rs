@@ -29,7 +29,8 @@ pub(super) unsafe fn cartesian<const P: usize, const TAG: bool>(
     let mut none = _mm256_setzero_si256();
     let mut j = 0;
     while j + 16 <= n {
-        let (Some(block), Some(rows)) = (Block::<P>::at(payload, j), spare.rows::<16>(j)) else {
+        let (Some(block), Some(rows)) = (Block::<P, 16>::at(payload, j), spare.rows::<16>(j))
+        else {
             break;
         };
         none = sixteen::<P, TAG>(block, rows, none);
@@ -51,7 +52,7 @@ pub(super) unsafe fn cartesian<const P: usize, const TAG: bool>(
 #[target_feature(enable = "avx2")]
 #[inline]
 fn sixteen<const P: usize, const TAG: bool>(
-    b: Block<'_, P>,
+    b: Block<'_, P, 16>,
     rows: Rows<'_, 16>,
     none: __m256i,
 ) -> __m256i {
@@ -96,7 +97,7 @@ fn sixteen<const P: usize, const TAG: bool>(
 /// order: return i + k in the low half, i + 4 + k in the high half before the transpose.
 #[target_feature(enable = "avx2")]
 #[inline]
-fn octet<const P: usize>(b: Block<'_, P>, i: usize) -> [__m256i; 4] {
+fn octet<const P: usize>(b: Block<'_, P, 16>, i: usize) -> [__m256i; 4] {
     let pair = |k: usize| _mm256_set_m128i(b.load(i + 4 + k), b.load(i + k));
     let (a, b, c, d) = (pair(0), pair(1), pair(2), pair(3));
     let (ab_lo, cd_lo) = (_mm256_unpacklo_epi32(a, b), _mm256_unpacklo_epi32(c, d));

@@ -75,26 +75,39 @@ pub(super) unsafe fn commit(out: &mut PointBuffer, rows: usize) {
     }
 }
 
-/// The bytes of 16 returns from return j on, where a 16-byte load at each of them stays
-/// inside the payload: 15 P + 16 bytes at least (the invariant the unchecked loads use).
+/// The bytes of `N` whole returns from return j on (at least N P bytes: the invariant the
+/// unchecked loads use). A 16-byte load from the start of each return stays inside them but
+/// for the last one, which is read as the block's last 16 bytes shifted down.
 #[derive(Clone, Copy)]
-pub(super) struct Block<'a, const P: usize>(&'a [u8]);
+pub(super) struct Block<'a, const P: usize, const N: usize>(&'a [u8]);
 
-impl<'a, const P: usize> Block<'a, P> {
+impl<'a, const P: usize, const N: usize> Block<'a, P, N> {
     #[inline(always)]
     pub(super) fn at(payload: &'a [u8], j: usize) -> Option<Self> {
+        const { assert!((P == 13 || P == 14) && N >= 2 && N * P >= 16) };
         let b = payload.get(j * P..)?;
-        (b.len() >= 15 * P + 16).then_some(Block(b))
+        (b.len() >= N * P).then_some(Block(b))
     }
 
-    /// The 16 bytes from the start of return `i` of the block, `i < 16`.
+    /// The 16 bytes from the start of return `i` of the block (`i < N`); bytes past the
+    /// last return read as 0.
     #[target_feature(enable = "sse2")]
     #[inline]
     pub(super) fn load(self, i: usize) -> __m128i {
-        let i = i & 15;
-        // SAFETY: i * P + 16 <= 15 P + 16 <= the block's length (`Block::at`), so the 16
-        // bytes are inside it; `_mm_loadu_si128` has no alignment need.
-        unsafe { _mm_loadu_si128(self.0.as_ptr().add(i * P).cast()) }
+        if i + 1 < N {
+            // SAFETY: i <= N - 2 and P >= 8, so i P + 16 <= (N - 2) P + 16 <= N P <= the
+            // block's length (`Block::at`); `_mm_loadu_si128` has no alignment need.
+            unsafe { _mm_loadu_si128(self.0.as_ptr().add(i * P).cast()) }
+        } else {
+            // SAFETY: bytes N P - 16 .. N P are inside the block (N P >= 16, `Block::at`);
+            // unaligned load. Return N - 1 is their last P bytes.
+            let v = unsafe { _mm_loadu_si128(self.0.as_ptr().add(N * P - 16).cast()) };
+            if P == 13 {
+                _mm_srli_si128::<3>(v)
+            } else {
+                _mm_srli_si128::<2>(v)
+            }
+        }
     }
 }
 
@@ -113,7 +126,8 @@ pub(super) unsafe fn cartesian<const P: usize, const TAG: bool>(
     let mut none = _mm_setzero_si128();
     let mut j = 0;
     while j + 16 <= n {
-        let (Some(block), Some(rows)) = (Block::<P>::at(payload, j), spare.rows::<16>(j)) else {
+        let (Some(block), Some(rows)) = (Block::<P, 16>::at(payload, j), spare.rows::<16>(j))
+        else {
             break;
         };
         none = sixteen::<P, TAG>(block, rows, none);
@@ -131,7 +145,7 @@ pub(super) unsafe fn cartesian<const P: usize, const TAG: bool>(
 #[target_feature(enable = "sse2")]
 #[inline]
 fn sixteen<const P: usize, const TAG: bool>(
-    b: Block<'_, P>,
+    b: Block<'_, P, 16>,
     rows: Rows<'_, 16>,
     mut none: __m128i,
 ) -> __m128i {
@@ -179,14 +193,9 @@ pub(super) fn groups_of_four<const P: usize, const TAG: bool>(
     mut j: usize,
     mut none: __m128i,
 ) -> (usize, __m128i) {
-    let n = payload.len() / P;
     let mask = _mm_set1_epi32(0xFF);
-    while j + 4 <= n {
-        let Some(rows) = spare.rows::<4>(j) else {
-            break;
-        };
-        let [a, b, c, d] = [0, 1, 2, 3].map(|i| load::<P>(payload, j + i));
-        let w = transpose(a, b, c, d);
+    while let (Some(b), Some(rows)) = (Block::<P, 4>::at(payload, j), spare.rows::<4>(j)) {
+        let w = transpose(b.load(0), b.load(1), b.load(2), b.load(3));
         for (col, v) in [rows.x, rows.y, rows.z].into_iter().zip(&w) {
             // SAFETY: a 4-element run; unaligned store.
             unsafe { _mm_storeu_ps(col.as_mut_ptr().cast(), _mm_cvtepi32_ps(*v)) };
@@ -203,39 +212,6 @@ pub(super) fn groups_of_four<const P: usize, const TAG: bool>(
         j += 4;
     }
     (j, none)
-}
-
-/// The 16 bytes from the start of return `j` (bounds checked). The last return of a
-/// payload has fewer than 16 bytes behind it: it is read as the payload's last 16 bytes
-/// shifted down, or through a zero-padded copy when the payload is shorter than that.
-#[target_feature(enable = "sse2")]
-#[inline]
-fn load<const P: usize>(payload: &[u8], j: usize) -> __m128i {
-    let rest = payload.get(j * P..).unwrap_or_default();
-    if let Some(b) = rest.first_chunk::<16>() {
-        // SAFETY: `b` is 16 readable bytes; `_mm_loadu_si128` has no alignment need.
-        return unsafe { _mm_loadu_si128(b.as_ptr().cast()) };
-    }
-    if let (true, Some(b)) = (rest.len() == P, payload.last_chunk::<16>()) {
-        // SAFETY: as above.
-        let v = unsafe { _mm_loadu_si128(b.as_ptr().cast()) };
-        match P {
-            13 => return _mm_srli_si128::<3>(v),
-            14 => return _mm_srli_si128::<2>(v),
-            _ => {}
-        }
-    }
-    load_padded(rest)
-}
-
-#[cold]
-#[target_feature(enable = "sse2")]
-#[inline(never)]
-fn load_padded(rest: &[u8]) -> __m128i {
-    let mut b = [0u8; 16];
-    b.iter_mut().zip(rest).for_each(|(d, s)| *d = *s);
-    // SAFETY: `b` is 16 readable bytes; unaligned load.
-    unsafe { _mm_loadu_si128(b.as_ptr().cast()) }
 }
 
 /// Four returns' 16 bytes each -> [x, y, z, word 3] of the four (word 3: reflectivity in
