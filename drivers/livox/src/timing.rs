@@ -40,6 +40,7 @@ impl IntervalEstimator {
         }
     }
 
+    #[inline]
     fn newest(&self) -> Option<(u64, u32)> {
         (self.len > 0).then(|| self.ring[(self.head + self.len - 1) % WINDOW])
     }
@@ -56,6 +57,7 @@ impl IntervalEstimator {
     }
 
     /// Feeds the stamp of a point packet and its sample count.
+    #[inline]
     pub fn observe(&mut self, time: SensorTime, samples: u32) {
         if matches!(time.clock, ClockKind::Unknown(_)) || samples == 0 {
             return;
@@ -83,6 +85,7 @@ impl IntervalEstimator {
     }
 
     /// Estimated sample interval in ps, once `MIN_PACKETS` contiguous packets were seen.
+    #[inline]
     pub fn interval_ps(&self) -> Option<u64> {
         if self.len < MIN_PACKETS || self.samples_before_newest == 0 {
             return None;

@@ -51,7 +51,10 @@ fn cartesian<const P: usize, const TAG: bool>(
     );
     out.reserve_returns(returns.len());
     let (done, empty) = vector_cartesian::<P, TAG>(payload, out);
-    empty + cartesian_scalar::<P, TAG>(returns.get(done..).unwrap_or_default(), out)
+    match returns.get(done..) {
+        Some(rest) if !rest.is_empty() => empty + cartesian_scalar::<P, TAG>(rest, out),
+        _ => empty,
+    }
 }
 
 /// The SIMD kernel where the target has one: appends the first returns of `payload` and

@@ -183,6 +183,7 @@ pub struct DataPacket<T: AsRef<[u8]>> {
 
 impl<T: AsRef<[u8]>> DataPacket<T> {
     /// Checks only that the 18-byte header is there.
+    #[inline]
     pub fn new_checked(buf: T) -> Result<Self, PacketError> {
         let actual = buf.as_ref().len();
         if actual < HEADER_LEN {
@@ -191,50 +192,62 @@ impl<T: AsRef<[u8]>> DataPacket<T> {
         Ok(DataPacket { buf })
     }
 
+    #[inline]
     pub fn new_unchecked(buf: T) -> Self {
         DataPacket { buf }
     }
 
+    #[inline]
     fn b(&self) -> &[u8] {
         self.buf.as_ref()
     }
 
+    #[inline]
     pub fn version(&self) -> u8 {
         self.b()[field::VERSION]
     }
     /// Hub slot (1 when the LiDAR is wired directly).
+    #[inline]
     pub fn slot(&self) -> u8 {
         self.b()[field::SLOT]
     }
+    #[inline]
     pub fn lidar_id(&self) -> u8 {
         self.b()[field::LIDAR_ID]
     }
+    #[inline]
     pub fn reserved(&self) -> u8 {
         self.b()[field::RESERVED]
     }
+    #[inline]
     pub fn status(&self) -> StatusCode {
         let b = self.b();
         StatusCode(u32::from_le_bytes([b[4], b[5], b[6], b[7]]))
     }
+    #[inline]
     pub fn timestamp_type(&self) -> TimestampType {
         self.b()[field::TIMESTAMP_TYPE].into()
     }
+    #[inline]
     pub fn data_type(&self) -> DataType {
         self.b()[field::DATA_TYPE].into()
     }
     /// The 8 timestamp bytes as sent; see [`time::SensorTime::decode`].
+    #[inline]
     pub fn timestamp_raw(&self) -> [u8; 8] {
         let mut t = [0u8; 8];
         t.copy_from_slice(&self.b()[field::TIMESTAMP]);
         t
     }
     /// Everything after the header.
+    #[inline]
     pub fn payload(&self) -> &[u8] {
         &self.b()[HEADER_LEN..]
     }
 
     /// Version 5, a known data type and a payload of whole samples (at least one); returns
     /// the layout and the sample count, computed from the length as the SDK does.
+    #[inline]
     pub fn check_samples(&self) -> Result<(Layout, usize), PacketError> {
         if self.version() != VERSION {
             return Err(PacketError::Version {
@@ -265,6 +278,7 @@ impl<T: AsRef<[u8]>> DataPacket<T> {
         Ok((layout, n))
     }
 
+    #[inline]
     pub fn header(&self) -> DataHeader {
         DataHeader {
             version: self.version(),

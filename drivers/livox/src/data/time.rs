@@ -31,6 +31,7 @@ pub struct SensorTime {
 impl SensorTime {
     /// Decodes the 8 timestamp bytes of a packet of `kind`. Fails only for a UTC-format
     /// stamp that is not a calendar hour.
+    #[inline]
     pub fn decode(kind: TimestampType, raw: [u8; 8]) -> Result<SensorTime, PacketError> {
         let le = u64::from_le_bytes(raw);
         let (ns, clock) = match kind {

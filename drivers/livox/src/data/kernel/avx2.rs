@@ -24,15 +24,10 @@ pub(super) unsafe fn cartesian<const P: usize, const TAG: bool>(
     payload: &[u8],
     out: &mut PointBuffer,
 ) -> (usize, u64) {
-    let n = payload.len() / P;
     let mut spare = Spare::of(out);
     let mut none = _mm256_setzero_si256();
     let mut j = 0;
-    while j + 16 <= n {
-        let (Some(block), Some(rows)) = (Block::<P, 16>::at(payload, j), spare.rows::<16>(j))
-        else {
-            break;
-        };
+    for (block, rows) in spare.sixteens::<P>(payload) {
         none = sixteen::<P, TAG>(block, rows, none);
         j += 16;
     }

@@ -43,6 +43,24 @@ impl Spare<'_> {
         }
     }
 
+    /// Whole groups of 16 returns from the start of `payload` with their rows, as far as
+    /// both go; one length check for them all.
+    #[inline(always)]
+    pub(super) fn sixteens<'s, 'p, const P: usize>(
+        &'s mut self,
+        payload: &'p [u8],
+    ) -> impl Iterator<Item = (Block<'p, P, 16>, Rows<'s, 16>)> + use<'s, 'p, P> {
+        let runs = payload
+            .chunks_exact(16 * P)
+            .zip(self.x.as_chunks_mut::<16>().0)
+            .zip(self.y.as_chunks_mut::<16>().0)
+            .zip(self.z.as_chunks_mut::<16>().0)
+            .zip(self.refl.as_chunks_mut::<16>().0)
+            .zip(self.tag.as_chunks_mut::<16>().0);
+        // Each chunk is exactly 16 P bytes: `Block`'s invariant.
+        runs.map(|(((((b, x), y), z), refl), tag)| (Block(b), Rows { x, y, z, refl, tag }))
+    }
+
     /// Rows j..j + N, if every column has room for them.
     #[inline(always)]
     pub(super) fn rows<const N: usize>(&mut self, j: usize) -> Option<Rows<'_, N>> {
@@ -121,15 +139,10 @@ pub(super) unsafe fn cartesian<const P: usize, const TAG: bool>(
     payload: &[u8],
     out: &mut PointBuffer,
 ) -> (usize, u64) {
-    let n = payload.len() / P;
     let mut spare = Spare::of(out);
     let mut none = _mm_setzero_si128();
     let mut j = 0;
-    while j + 16 <= n {
-        let (Some(block), Some(rows)) = (Block::<P, 16>::at(payload, j), spare.rows::<16>(j))
-        else {
-            break;
-        };
+    for (block, rows) in spare.sixteens::<P>(payload) {
         none = sixteen::<P, TAG>(block, rows, none);
         j += 16;
     }
