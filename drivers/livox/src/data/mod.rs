@@ -175,6 +175,24 @@ impl From<TimestampType> for u8 {
     }
 }
 
+/// `len / size`, with a constant divisor (a multiply) for each sample size of the table
+/// instead of a hardware divide on every packet.
+#[inline]
+fn samples_in(len: usize, size: usize) -> usize {
+    match size {
+        9 => len / 9,
+        10 => len / 10,
+        13 => len / 13,
+        14 => len / 14,
+        16 => len / 16,
+        22 => len / 22,
+        24 => len / 24,
+        28 => len / 28,
+        42 => len / 42,
+        s => len / s.max(1),
+    }
+}
+
 /// A data packet at least as long as its header.
 #[derive(Clone, Copy, Debug)]
 pub struct DataPacket<T: AsRef<[u8]>> {
@@ -259,7 +277,7 @@ impl<T: AsRef<[u8]>> DataPacket<T> {
             return Err(PacketError::UnknownDataType { found: dt.into() });
         };
         let len = self.payload().len();
-        let n = len / layout.sample_size;
+        let n = samples_in(len, layout.sample_size);
         if n == 0 || (dt.is_imu() && n != 1) {
             return Err(PacketError::SampleCount {
                 data_type: dt.into(),
@@ -267,7 +285,7 @@ impl<T: AsRef<[u8]>> DataPacket<T> {
                 actual: self.b().len(),
             });
         }
-        if !len.is_multiple_of(layout.sample_size) {
+        if n * layout.sample_size != len {
             return Err(PacketError::PartialSample {
                 data_type: dt.into(),
                 offset: HEADER_LEN + n * layout.sample_size,
