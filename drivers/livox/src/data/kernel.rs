@@ -1,11 +1,9 @@
 //! Point kernels: the returns of one checked packet appended to a [`PointBuffer`], one span
-//! per packet. Cartesian returns go through a SIMD kernel (`sse2`, or `avx2` / `avx512`
-//! where the CPU has it) with the scalar form here as the fallback and the reference it is tested against.
+//! per packet. Cartesian returns go through a SIMD kernel (`sse2`, or `avx2` where the CPU
+//! has it) with the scalar form here as the fallback and the reference it is tested against.
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
-#[cfg(target_arch = "x86_64")]
-mod avx512;
 #[cfg(target_arch = "x86_64")]
 mod sse2;
 
@@ -68,10 +66,6 @@ fn vector_cartesian<const P: usize, const TAG: bool>(
 ) -> (usize, u64) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F (checked just above).
-            return unsafe { avx512::cartesian::<P, TAG>(payload, out) };
-        }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (checked just above).
             return unsafe { avx2::cartesian::<P, TAG>(payload, out) };

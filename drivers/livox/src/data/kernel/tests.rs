@@ -97,31 +97,27 @@ fn check_vector_kernels<const P: usize, const TAG: bool>() {
         want.reserve_returns(n);
         let none = cartesian_scalar::<P, TAG>(payload.as_chunks::<P>().0, &mut want);
         let want = bits(&want, none);
-        let kernels = [
-            ("sse2", true),
-            ("avx2", std::arch::is_x86_feature_detected!("avx2")),
-            ("avx512", std::arch::is_x86_feature_detected!("avx512f")),
-        ];
-        for (kernel, _) in kernels.into_iter().filter(|k| k.1) {
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        for wide in [false, true].into_iter().filter(|&w| !w || avx2) {
             let mut got = used_buffer();
             got.reserve_returns(n);
-            // SAFETY: SSE2 is the x86-64 baseline; the others only where detected.
+            // SAFETY: SSE2 is the x86-64 baseline; AVX2 only where detected.
             let (done, none) = unsafe {
-                match kernel {
-                    "sse2" => sse2::cartesian::<P, TAG>(&payload, &mut got),
-                    "avx2" => avx2::cartesian::<P, TAG>(&payload, &mut got),
-                    _ => avx512::cartesian::<P, TAG>(&payload, &mut got),
+                if wide {
+                    avx2::cartesian::<P, TAG>(&payload, &mut got)
+                } else {
+                    sse2::cartesian::<P, TAG>(&payload, &mut got)
                 }
             };
-            assert_eq!(done, n - n % 4, "P {P} n {n} {kernel}");
+            assert_eq!(done, n - n % 4, "P {P} n {n} avx2 {wide}");
             let rest = payload.as_chunks::<P>().0.get(done..).unwrap();
             let none = none + cartesian_scalar::<P, TAG>(rest, &mut got);
-            assert_eq!(bits(&got, none), want, "P {P} n {n} {kernel}");
+            assert_eq!(bits(&got, none), want, "P {P} n {n} avx2 {wide}");
         }
     }
 }
 
-/// The SSE2, AVX2 and AVX-512 kernels (those this CPU has) give the scalar kernel's bits for both cartesian return
+/// The SSE2 and AVX2 kernels give the scalar kernel's bits for both cartesian return
 /// sizes (types 0 and 2/4/7), every length from 0 to 130 returns and "no return" points.
 #[cfg(target_arch = "x86_64")]
 #[test]
