@@ -104,6 +104,7 @@ impl PointBuffer {
     }
 
     /// Room for `n` more returns in every per-return column.
+    #[inline]
     pub(crate) fn reserve_returns(&mut self, n: usize) {
         self.x_mm.reserve(n);
         self.y_mm.reserve(n);
@@ -140,7 +141,8 @@ impl PointBuffer {
     }
 
     /// Starts the span of the next `returns` returns (whoever appends the columns: the
-    /// kernels here, the LVX2 reader, tests).
+    /// kernels of `data::kernel`, the LVX2 reader, tests).
+    #[inline]
     pub fn push_span(
         &mut self,
         returns: usize,
