@@ -39,13 +39,7 @@ impl SensorTime {
             TimestampType::Ptp => (le, ClockKind::Ptp),
             TimestampType::Pps => (le, ClockKind::PpsSubsecond),
             TimestampType::Unknown(v) => (le, ClockKind::Unknown(v)),
-            TimestampType::GpsUtc => {
-                let ns = UtcHour::from_bytes(raw)
-                    .to_unix_ns()
-                    .and_then(|ns| u64::try_from(ns).ok())
-                    .ok_or(PacketError::UtcTimestamp { raw })?;
-                (ns, ClockKind::GpsUtc)
-            }
+            TimestampType::GpsUtc => (utc_ns(raw)?, ClockKind::GpsUtc),
         };
         Ok(SensorTime { ns, clock })
     }
@@ -60,6 +54,17 @@ impl SensorTime {
             _ => Some(self.ns.to_le_bytes()),
         }
     }
+}
+
+/// The UTC format, out of line: inlined, its byte-wise unpacking made the decoder handle
+/// the 8 stamp bytes one by one on every packet, whatever the timestamp type.
+#[cold]
+#[inline(never)]
+fn utc_ns(raw: [u8; 8]) -> Result<u64, PacketError> {
+    UtcHour::from_bytes(raw)
+        .to_unix_ns()
+        .and_then(|ns| u64::try_from(ns).ok())
+        .ok_or(PacketError::UtcTimestamp { raw })
 }
 
 #[cfg(test)]
