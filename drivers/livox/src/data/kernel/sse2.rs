@@ -102,16 +102,17 @@ pub(super) struct Block<'a, const P: usize, const N: usize>(&'a [u8]);
 impl<'a, const P: usize, const N: usize> Block<'a, P, N> {
     #[inline(always)]
     pub(super) fn at(payload: &'a [u8], j: usize) -> Option<Self> {
-        const { assert!((P == 13 || P == 14) && N >= 2 && N * P >= 16) };
         let b = payload.get(j * P..)?;
         (b.len() >= N * P).then_some(Block(b))
     }
 
-    /// The 16 bytes from the start of return `i` of the block (`i < N`); bytes past the
-    /// last return read as 0.
+    /// The 16 bytes from the start of return `i` of the block (`i < N`); for the last
+    /// return the bytes past it read as 0.
     #[target_feature(enable = "sse2")]
     #[inline]
     pub(super) fn load(self, i: usize) -> __m128i {
+        // The return sizes of the cartesian types, and blocks of at least 16 bytes.
+        const { assert!((P == 13 || P == 14) && N >= 2 && N * P >= 16) };
         if i + 1 < N {
             // SAFETY: i <= N - 2 and P >= 8, so i P + 16 <= (N - 2) P + 16 <= N P <= the
             // block's length (`Block::at`); `_mm_loadu_si128` has no alignment need.
@@ -162,8 +163,8 @@ fn sixteen<const P: usize, const TAG: bool>(
     rows: Rows<'_, 16>,
     mut none: __m128i,
 ) -> __m128i {
-    let q =
-        [0, 4, 8, 12].map(|i| transpose(b.load(i), b.load(i + 1), b.load(i + 2), b.load(i + 3)));
+    let quad = |i| transpose(b.load(i), b.load(i + 1), b.load(i + 2), b.load(i + 3));
+    let q = [quad(0), quad(4), quad(8), quad(12)];
     for (k, w) in q.iter().enumerate() {
         let at = 4 * k;
         for (col, v) in [&mut *rows.x, &mut *rows.y, &mut *rows.z]
