@@ -1,10 +1,11 @@
 //! SDK 1 point and IMU data packets: the 18-byte header view ([`DataPacket`], [`DataHeader`]),
-//! sensor timestamps with their clock kind ([`time`]), the point kernels that fill
+//! sensor timestamps with their clock kind ([`time`]), the point kernels (`kernel`) that fill
 //! caller-owned buffers ([`points`]), raw samples for round trips and the emulator ([`raw`]),
 //! IMU samples ([`imu`]) and the emit side ([`emit`]).
 
 pub mod emit;
 pub mod imu;
+pub(crate) mod kernel;
 pub mod points;
 pub mod raw;
 pub mod time;
@@ -174,6 +175,24 @@ impl From<TimestampType> for u8 {
     }
 }
 
+/// `len / size`, with a constant divisor (a multiply) for each sample size of the table
+/// instead of a hardware divide on every packet.
+#[inline]
+fn samples_in(len: usize, size: usize) -> usize {
+    match size {
+        9 => len / 9,
+        10 => len / 10,
+        13 => len / 13,
+        14 => len / 14,
+        16 => len / 16,
+        22 => len / 22,
+        24 => len / 24,
+        28 => len / 28,
+        42 => len / 42,
+        s => len / s.max(1),
+    }
+}
+
 /// A data packet at least as long as its header.
 #[derive(Clone, Copy, Debug)]
 pub struct DataPacket<T: AsRef<[u8]>> {
@@ -182,6 +201,7 @@ pub struct DataPacket<T: AsRef<[u8]>> {
 
 impl<T: AsRef<[u8]>> DataPacket<T> {
     /// Checks only that the 18-byte header is there.
+    #[inline]
     pub fn new_checked(buf: T) -> Result<Self, PacketError> {
         let actual = buf.as_ref().len();
         if actual < HEADER_LEN {
@@ -190,50 +210,62 @@ impl<T: AsRef<[u8]>> DataPacket<T> {
         Ok(DataPacket { buf })
     }
 
+    #[inline]
     pub fn new_unchecked(buf: T) -> Self {
         DataPacket { buf }
     }
 
+    #[inline]
     fn b(&self) -> &[u8] {
         self.buf.as_ref()
     }
 
+    #[inline]
     pub fn version(&self) -> u8 {
         self.b()[field::VERSION]
     }
     /// Hub slot (1 when the LiDAR is wired directly).
+    #[inline]
     pub fn slot(&self) -> u8 {
         self.b()[field::SLOT]
     }
+    #[inline]
     pub fn lidar_id(&self) -> u8 {
         self.b()[field::LIDAR_ID]
     }
+    #[inline]
     pub fn reserved(&self) -> u8 {
         self.b()[field::RESERVED]
     }
+    #[inline]
     pub fn status(&self) -> StatusCode {
         let b = self.b();
         StatusCode(u32::from_le_bytes([b[4], b[5], b[6], b[7]]))
     }
+    #[inline]
     pub fn timestamp_type(&self) -> TimestampType {
         self.b()[field::TIMESTAMP_TYPE].into()
     }
+    #[inline]
     pub fn data_type(&self) -> DataType {
         self.b()[field::DATA_TYPE].into()
     }
     /// The 8 timestamp bytes as sent; see [`time::SensorTime::decode`].
+    #[inline]
     pub fn timestamp_raw(&self) -> [u8; 8] {
         let mut t = [0u8; 8];
         t.copy_from_slice(&self.b()[field::TIMESTAMP]);
         t
     }
     /// Everything after the header.
+    #[inline]
     pub fn payload(&self) -> &[u8] {
         &self.b()[HEADER_LEN..]
     }
 
     /// Version 5, a known data type and a payload of whole samples (at least one); returns
     /// the layout and the sample count, computed from the length as the SDK does.
+    #[inline]
     pub fn check_samples(&self) -> Result<(Layout, usize), PacketError> {
         if self.version() != VERSION {
             return Err(PacketError::Version {
@@ -245,7 +277,7 @@ impl<T: AsRef<[u8]>> DataPacket<T> {
             return Err(PacketError::UnknownDataType { found: dt.into() });
         };
         let len = self.payload().len();
-        let n = len / layout.sample_size;
+        let n = samples_in(len, layout.sample_size);
         if n == 0 || (dt.is_imu() && n != 1) {
             return Err(PacketError::SampleCount {
                 data_type: dt.into(),
@@ -253,7 +285,7 @@ impl<T: AsRef<[u8]>> DataPacket<T> {
                 actual: self.b().len(),
             });
         }
-        if !len.is_multiple_of(layout.sample_size) {
+        if n * layout.sample_size != len {
             return Err(PacketError::PartialSample {
                 data_type: dt.into(),
                 offset: HEADER_LEN + n * layout.sample_size,
@@ -264,6 +296,7 @@ impl<T: AsRef<[u8]>> DataPacket<T> {
         Ok((layout, n))
     }
 
+    #[inline]
     pub fn header(&self) -> DataHeader {
         DataHeader {
             version: self.version(),
