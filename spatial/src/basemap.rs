@@ -5,6 +5,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
+use rayon::prelude::*;
+
 use crate::cloud::{IndexedCloud, Point};
 use crate::pcd::{self, PcdError};
 use crate::voxel::VoxelGrid;
@@ -161,13 +163,20 @@ impl DifferenceDetector {
             input: frame.len(),
             ..DifferenceStats::default()
         };
-        for (i, p) in frame.iter().enumerate() {
-            if !p.iter().all(|c| c.is_finite()) {
-                stats.non_finite += 1;
-                continue;
-            }
-            if map.cloud.nearest_within(p, self.radius).is_none() {
-                dynamic.push(i as u32);
+        // The searches on rayon's pool, the result in frame order.
+        let seen: Vec<Option<bool>> = frame
+            .par_iter()
+            .map(|p| {
+                p.iter()
+                    .all(|c| c.is_finite())
+                    .then(|| map.cloud.nearest_within(p, self.radius).is_some())
+            })
+            .collect();
+        for (i, s) in seen.iter().enumerate() {
+            match s {
+                None => stats.non_finite += 1,
+                Some(false) => dynamic.push(i as u32),
+                Some(true) => {}
             }
         }
         stats.dynamic = dynamic.len();

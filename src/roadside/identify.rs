@@ -5,6 +5,7 @@
 //! other moving objects.
 
 use nalgebra::{Isometry3, Vector3};
+use rayon::prelude::*;
 use twinfuse_geo::Geodetic;
 use twinfuse_spatial::{BaseMap, IndexedCloud, NotIdentified, Point};
 
@@ -177,14 +178,21 @@ pub fn clean(
     transform_into(initial, levelled, &mut in_map);
     out.clear();
     let (mut dropped, mut unseen) = (0, 0);
-    for (p, q) in levelled.iter().zip(&in_map) {
-        let near_map = map.cloud().nearest(q).map(|(_, d2)| d2.sqrt());
-        let moving = dynamic.nearest_within(q, s.clean_radius_m).is_some()
-            && near_map.is_none_or(|d| d > s.dynamic_radius_m);
-        // Why: a mobile point beyond the fixed scanner's view (outside its field, in a
-        // shadow) can only pair with the edge of what it saw, and the in-plane part of those
-        // pairs drags the registration along the floor towards that edge.
-        let outside = s.coverage_m > 0.0 && near_map.is_none_or(|d| d > s.coverage_m);
+    // The searches on rayon's pool, the result in point order.
+    let class: Vec<(bool, bool)> = in_map
+        .par_iter()
+        .map(|q| {
+            let near_map = map.cloud().nearest(q).map(|(_, d2)| d2.sqrt());
+            let moving = dynamic.nearest_within(q, s.clean_radius_m).is_some()
+                && near_map.is_none_or(|d| d > s.dynamic_radius_m);
+            // Why: a mobile point beyond the fixed scanner's view (outside its field, in a
+            // shadow) can only pair with the edge of what it saw, and the in-plane part of
+            // those pairs drags the registration along the floor towards that edge.
+            let outside = s.coverage_m > 0.0 && near_map.is_none_or(|d| d > s.coverage_m);
+            (moving, outside)
+        })
+        .collect();
+    for (p, &(moving, outside)) in levelled.iter().zip(&class) {
         if moving {
             dropped += 1;
         } else if outside {

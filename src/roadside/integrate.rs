@@ -3,6 +3,7 @@
 //! guaranteed time. Input order is the voxel-downsampled order, so the map is deterministic.
 
 use nalgebra::Vector3;
+use rayon::prelude::*;
 use twinfuse_spatial::{BaseMap, Point};
 
 use crate::map4d::{Layer, Map4d};
@@ -27,9 +28,13 @@ pub fn integrate(
 ) -> Integrated {
     let mut stat = Vec::with_capacity(registered.len());
     let mut dynamic = Vec::new();
-    for p in registered {
+    let on_base: Vec<bool> = registered
+        .par_iter()
+        .map(|p| base.cloud().nearest_within(p, static_radius).is_some())
+        .collect();
+    for (p, &on_base) in registered.iter().zip(&on_base) {
         let v = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) + origin;
-        if base.cloud().nearest_within(p, static_radius).is_some() {
+        if on_base {
             stat.push(v);
         } else {
             dynamic.push(v);

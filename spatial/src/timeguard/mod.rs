@@ -18,6 +18,7 @@
 use std::num::NonZero;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use rayon::prelude::*;
 
 use crate::cloud::{IndexedCloud, Point};
 use crate::covariance::local_shape;
@@ -201,7 +202,7 @@ impl TimeSettings {
             .iter()
             .map(|f| {
                 mobile
-                    .iter()
+                    .par_iter()
                     .map(|p| f.cloud.nearest(p).map_or(f32::INFINITY, |(_, d)| d))
                     .collect()
             })
