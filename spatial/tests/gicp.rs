@@ -113,6 +113,34 @@ fn synthetic_street_is_registered_and_guaranteed() {
     assert!(reg.inlier_ratio > 0.9);
 }
 
+/// Preparation and registration run on rayon's pool in fixed blocks: one thread and two
+/// give the same bits (replays must not depend on the machine's core count).
+#[test]
+fn one_thread_and_two_give_the_same_bits() {
+    let gt = gt_transform();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let (t, s) = synthetic_pair(&synthetic::street(), &gt);
+            let reg = Gicp::default().register(&t, &s, &Isometry3::identity());
+            let covs: Vec<u64> = s
+                .covariances()
+                .iter()
+                .flat_map(|c| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+                .collect();
+            let m = reg.t_target_source.to_homogeneous();
+            let pose: Vec<u64> = m.iter().map(|v| v.to_bits()).collect();
+            (covs, pose, reg.error.to_bits(), reg.inliers, reg.iterations)
+        })
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(!one.0.is_empty());
+    assert_eq!(one, two);
+}
+
 #[test]
 fn a_corridor_is_degenerate_along_its_axis() {
     let gt = Isometry3::from_parts(
