@@ -1,12 +1,14 @@
 //! Organized fusion of one 64 x 1024 frame from two synthetic OS1-32 scans (~10 % no-return
 //! pixels, scattered and in patches): merge alone, merge + paper fill, merge + edge-aware
 //! fill, beside a memcpy of all the fused frame's channels; in wall time and thread CPU time.
+//! `merge_*_fill` is the one pass the processing loop runs (`merge_fill_into`);
+//! `merge_then_*_fill` the two calls one after the other, for comparison.
 
 use std::hint::black_box;
 
 use criterion::measurement::Measurement;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use twinfuse::fuse::fill::{EdgeAwareFill, PaperFill};
+use twinfuse::fuse::fill::{EdgeAwareFill, FillConfig, FillMethod, PaperFill};
 use twinfuse::fuse::frame::{FusedFrame, mask};
 use twinfuse::fuse::merge::OrganizedMerger;
 use twinfuse::fuse::sync::SyncedSet;
@@ -94,14 +96,30 @@ fn bench_fusion<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     g.bench_function("merge", |b| {
         b.iter(|| merger.merge_into(black_box(&set), &mut out).expect("merge"))
     });
-    g.bench_function("merge_paper_fill", |b| {
+    for (name, method) in [
+        ("merge_paper_fill", FillMethod::Paper),
+        ("merge_edge_aware_fill", FillMethod::EdgeAware),
+    ] {
+        let fill = FillConfig {
+            method,
+            ..FillConfig::default()
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                merger
+                    .merge_fill_into(black_box(&set), &fill, &mut out)
+                    .expect("merge + fill")
+            })
+        });
+    }
+    g.bench_function("merge_then_paper_fill", |b| {
         b.iter(|| {
             merger.merge_into(black_box(&set), &mut out).expect("merge");
             PaperFill.fill(&mut out).expect("fill")
         })
     });
     let edge = EdgeAwareFill::default();
-    g.bench_function("merge_edge_aware_fill", |b| {
+    g.bench_function("merge_then_edge_aware_fill", |b| {
         b.iter(|| {
             merger.merge_into(black_box(&set), &mut out).expect("merge");
             edge.fill(&mut out).expect("fill")

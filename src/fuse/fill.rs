@@ -2,6 +2,8 @@
 //! their measured 4-neighbours, either as in the seed paper or only where the neighbours'
 //! ranges agree, so no point is invented between two surfaces.
 
+use std::ops::Range;
+
 use super::frame::{FusedFrame, NO_SOURCE, mask};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
@@ -88,7 +90,8 @@ impl FillConfig {
         }
     }
 
-    fn rule(&self) -> Option<Rule> {
+    /// `None` for [`FillMethod::None`].
+    pub(super) fn rule(&self) -> Option<Rule> {
         match self.method {
             FillMethod::None => None,
             FillMethod::Paper => Some(Rule::Paper),
@@ -130,7 +133,7 @@ enum Choice {
 
 /// Which measured neighbours a method averages.
 #[derive(Clone, Copy, Debug)]
-enum Rule {
+pub(super) enum Rule {
     Paper,
     EdgeAware { abs: f32, rel: f32 },
 }
@@ -165,7 +168,7 @@ impl Rule {
     }
 }
 
-fn check_shape(frame: &FusedFrame) -> Result<usize, FillError> {
+pub(super) fn check_shape(frame: &FusedFrame) -> Result<usize, FillError> {
     let (height, width) = (frame.height, frame.width);
     let expected = height
         .checked_mul(width)
@@ -197,54 +200,76 @@ fn check_shape(frame: &FusedFrame) -> Result<usize, FillError> {
 /// The frame's per-pixel arrays as separate slices, so their pointers and lengths stay in
 /// registers (through `&mut FusedFrame` the compiler reloads them from the struct after
 /// every store into a channel).
-struct Channels<'a> {
+pub(super) struct Channels<'a> {
     /// x, y, z, range_m, signal, reflectivity, near_ir.
-    f: [&'a mut [f32]; 7],
-    t: &'a mut [u32],
-    mask: &'a mut [u8],
-    source: &'a [u8],
+    pub(super) f: [&'a mut [f32]; 7],
+    pub(super) t: &'a mut [u32],
+    pub(super) mask: &'a mut [u8],
+    pub(super) source: &'a [u8],
 }
 
-const RANGE: usize = 3;
+impl<'a> Channels<'a> {
+    /// `n` from [`check_shape`].
+    pub(super) fn of(frame: &'a mut FusedFrame, n: usize) -> Self {
+        let FusedFrame {
+            x,
+            y,
+            z,
+            range_m,
+            signal,
+            reflectivity,
+            near_ir,
+            t_rel_ns,
+            source,
+            mask,
+            ..
+        } = frame;
+        // Every slice cut to the same `n`: one bounds check on a neighbour index then covers
+        // all channels (with their own lengths, LLVM checked every load of a pixel separately).
+        Self {
+            f: [
+                &mut x[..n],
+                &mut y[..n],
+                &mut z[..n],
+                &mut range_m[..n],
+                &mut signal[..n],
+                &mut reflectivity[..n],
+                &mut near_ir[..n],
+            ],
+            t: &mut t_rel_ns[..n],
+            mask: &mut mask[..n],
+            source: &source[..n],
+        }
+    }
+}
+
+pub(super) const RANGE: usize = 3;
 
 /// The single pass. Only MEASURED pixels are read as neighbours and only EMPTY ones
 /// written, so the result does not depend on the order pixels are visited in (no cascade).
 fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError> {
+    let mut stats = FillStats::default();
+    fill_rows(frame, 0..frame.height, rule, &mut stats)?;
+    Ok(stats)
+}
+
+/// Fills the candidates of `rows` (reading the rows above and below them), adding to
+/// `stats`. Because a fill never reads what it writes, calling this on any split of the rows,
+/// in any order, gives the result of one pass: the merge fills each row as soon as the row
+/// below it is merged, while all three are still in cache.
+#[inline(always)]
+pub(super) fn fill_rows(
+    frame: &mut FusedFrame,
+    rows: Range<usize>,
+    rule: Rule,
+    stats: &mut FillStats,
+) -> Result<(), FillError> {
     const LOW: u128 = 0x0101_0101_0101_0101_0101_0101_0101_0101;
     const HIGH7: u128 = 0x7F7F_7F7F_7F7F_7F7F_7F7F_7F7F_7F7F_7F7F;
     let n = check_shape(frame)?;
-    let mut stats = FillStats::default();
     let (h, w) = (frame.height, frame.width);
-    let FusedFrame {
-        x,
-        y,
-        z,
-        range_m,
-        signal,
-        reflectivity,
-        near_ir,
-        t_rel_ns,
-        source,
-        mask,
-        ..
-    } = frame;
-    // Every slice cut to the same `n`: one bounds check on a neighbour index then covers
-    // all channels (with their own lengths, LLVM checked every load of a pixel separately).
-    let mut ch = Channels {
-        f: [
-            &mut x[..n],
-            &mut y[..n],
-            &mut z[..n],
-            &mut range_m[..n],
-            &mut signal[..n],
-            &mut reflectivity[..n],
-            &mut near_ir[..n],
-        ],
-        t: &mut t_rel_ns[..n],
-        mask: &mut mask[..n],
-        source: &source[..n],
-    };
-    for row in 0..h {
+    let mut ch = Channels::of(frame, n);
+    for row in rows.start..rows.end.min(h) {
         let base = row * w;
         // Out-of-frame neighbours point at the pixel itself, which is EMPTY (never used).
         let up = if row > 0 { w } else { 0 };
@@ -271,22 +296,16 @@ fn fill_frame(frame: &mut FusedFrame, rule: Rule) -> Result<FillStats, FillError
                 // Column index wraps: the image is a 360 degree panorama.
                 let left = if c == 0 { i + w - 1 } else { i - 1 };
                 let right = if c + 1 == w { base } else { i + 1 };
-                fill_pixel(
-                    &mut ch,
-                    i,
-                    [left, right, i - up, i + down],
-                    rule,
-                    &mut stats,
-                );
+                fill_pixel(&mut ch, i, [left, right, i - up, i + down], rule, stats);
             }
             col += step;
         }
     }
-    Ok(stats)
+    Ok(())
 }
 
 #[inline(always)]
-fn fill_pixel(ch: &mut Channels<'_>, i: usize, nb: [usize; 4], rule: Rule, stats: &mut FillStats) {
+pub(super) fn fill_pixel(ch: &mut Channels<'_>, i: usize, nb: [usize; 4], rule: Rule, stats: &mut FillStats) {
     stats.candidates += 1;
     // Written out: `[T; 4]::map` here stayed an out-of-line call per pixel.
     let measured = [

@@ -6,6 +6,7 @@ use std::f64::consts::TAU;
 
 use nalgebra::{Isometry3, Vector3};
 
+use super::fill::{FillConfig, FillError, FillStats};
 use super::frame::{FusedFrame, FusedInput, NO_SOURCE, mask};
 use super::sync::SyncedSet;
 use crate::scan::{Scan, SensorId};
@@ -115,6 +116,15 @@ pub enum MergeError {
         len: usize,
         expected: usize,
     },
+}
+
+/// Why [`OrganizedMerger::merge_fill_into`] failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum MergeFillError {
+    #[error(transparent)]
+    Merge(#[from] MergeError),
+    #[error(transparent)]
+    Fill(#[from] FillError),
 }
 
 /// Vehicle-from-sensor transform as a row-major 3x4 f32 matrix (rotation | translation).
@@ -227,6 +237,19 @@ impl OrganizedMerger {
     /// merger's shape). On error `out` is left unchanged.
     pub fn merge_into(&self, set: &SyncedSet, out: &mut FusedFrame) -> Result<(), MergeError> {
         self.run(set, out)
+    }
+
+    /// [`Self::merge_into`] followed by `fill.apply(out)`, in one pass: each row is filled
+    /// right after the row below it is merged, while the three rows a fill reads are still in
+    /// cache (the same result bit for bit, tested). This is what the processing loop calls.
+    /// On a merge error `out` is left unchanged.
+    pub fn merge_fill_into(
+        &self,
+        set: &SyncedSet,
+        fill: &FillConfig,
+        out: &mut FusedFrame,
+    ) -> Result<FillStats, MergeFillError> {
+        self.run_filled(set, fill, out)
     }
 
     /// Checks the set, sizes `out` and writes its header; returns the reference time.

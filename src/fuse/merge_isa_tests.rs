@@ -9,7 +9,7 @@ use crate::time::{ClockSource, Stamp};
 
 const P: i64 = 50_000_000;
 
-fn rig(width: usize) -> Vec<MergeSensor> {
+pub(super) fn rig(width: usize) -> Vec<MergeSensor> {
     let mut sensors = dual_os1_32(0.3).to_vec();
     for s in &mut sensors {
         s.width = width;
@@ -18,7 +18,7 @@ fn rig(width: usize) -> Vec<MergeSensor> {
 }
 
 /// Street scene (sky above: whole empty stretches) with holes; `missing` drops an input.
-fn set(sensors: &[MergeSensor], seed: u64, missing: Option<usize>) -> SyncedSet {
+pub(super) fn set(sensors: &[MergeSensor], seed: u64, missing: Option<usize>) -> SyncedSet {
     let scene = Scene::street();
     let scans = sensors
         .iter()
@@ -40,7 +40,7 @@ fn set(sensors: &[MergeSensor], seed: u64, missing: Option<usize>) -> SyncedSet 
 }
 
 /// Every per-pixel channel as bits (NaN payloads included).
-fn bits(f: &FusedFrame) -> Vec<Vec<u32>> {
+pub(super) fn bits(f: &FusedFrame) -> Vec<Vec<u32>> {
     let mut f = f.clone();
     let mut v: Vec<Vec<u32>> = f
         .float_channels_mut()
@@ -62,11 +62,7 @@ fn assert_isas_agree(m: &OrganizedMerger, set: &SyncedSet, out: &mut FusedFrame,
     };
     let mut want = base.new_frame();
     base.merge_into(set, &mut want).unwrap();
-    let mut isas = vec![Isa::Baseline];
-    if Isa::detect() != Isa::Baseline {
-        isas.push(Isa::detect());
-    }
-    for isa in isas {
+    for isa in Isa::available() {
         let m = OrganizedMerger { isa, ..m.clone() };
         m.merge_into(set, out).unwrap();
         assert!(bits(out) == bits(&want), "{what} {isa:?}: pixels differ");

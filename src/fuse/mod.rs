@@ -3,6 +3,7 @@
 //! -> [`fill::FillConfig::apply`]; [`synthetic`] builds known scenes for tests and benches.
 
 pub mod fill;
+mod fill_avx512;
 pub mod frame;
 pub mod merge;
 pub mod sync;

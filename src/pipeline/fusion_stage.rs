@@ -5,9 +5,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::config::{FillChoice, FusionConfig};
-use crate::fuse::fill::{EdgeAwareFill, PaperFill};
+use crate::fuse::fill::{EdgeAwareFill, FillConfig, FillMethod};
 use crate::fuse::frame::FusedFrame;
-use crate::fuse::merge::{MergeSensor, OrganizedMerger};
+use crate::fuse::merge::{MergeFillError, MergeSensor, OrganizedMerger};
 use crate::fuse::sync::{FrameSync, SyncConfig};
 use crate::scan::Scan;
 use crate::time::Timestamp;
@@ -19,7 +19,12 @@ const RECYCLE_DEPTH: usize = 8;
 /// Time spent in each stage, summed over the run.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct StageTimes {
+    /// Merge and fill together: they run as one pass over the frame
+    /// (`OrganizedMerger::merge_fill_into`, rows filled while in cache), so the time cannot
+    /// be split between them.
     pub merge: Duration,
+    /// Always zero since merge and fill became one pass (see `merge`); kept for the
+    /// summary's format.
     pub fill: Duration,
     pub frames: u64,
 }
@@ -44,9 +49,7 @@ pub struct FusionStage {
     inputs: Vec<usize>,
     sync: FrameSync,
     merger: OrganizedMerger,
-    fill: FillChoice,
-    paper: PaperFill,
-    edge: EdgeAwareFill,
+    fill: FillConfig,
     seq: u64,
     /// Frames handed out earlier, reused when no sink holds them any more.
     recycled: Vec<Arc<FusedFrame>>,
@@ -84,11 +87,16 @@ impl FusionStage {
             inputs,
             sync,
             merger,
-            fill: cfg.fill,
-            paper: PaperFill,
-            edge: EdgeAwareFill {
-                max_range_diff_m: cfg.edge_max_range_diff_m,
-                relative: cfg.edge_relative,
+            fill: FillConfig {
+                method: match cfg.fill {
+                    FillChoice::None => FillMethod::None,
+                    FillChoice::Paper => FillMethod::Paper,
+                    FillChoice::EdgeAware => FillMethod::EdgeAware,
+                },
+                edge_aware: EdgeAwareFill {
+                    max_range_diff_m: cfg.edge_max_range_diff_m,
+                    relative: cfg.edge_relative,
+                },
             },
             seq: 0,
             recycled: Vec::new(),
@@ -131,22 +139,15 @@ impl FusionStage {
                 continue;
             };
             let t0 = Instant::now();
-            if self.merger.merge_into(&set, frame).is_err() {
-                self.stats.merge_errors += 1;
-                continue;
+            match self.merger.merge_fill_into(&set, &self.fill, frame) {
+                Ok(_) => {}
+                Err(MergeFillError::Merge(_)) => {
+                    self.stats.merge_errors += 1;
+                    continue;
+                }
+                Err(MergeFillError::Fill(_)) => self.stats.fill_errors += 1,
             }
-            let t1 = Instant::now();
-            let filled = match self.fill {
-                FillChoice::None => Ok(()),
-                FillChoice::Paper => self.paper.fill(frame).map(drop),
-                FillChoice::EdgeAware => self.edge.fill(frame).map(drop),
-            };
-            if filled.is_err() {
-                self.stats.fill_errors += 1;
-            }
-            let t2 = Instant::now();
-            self.times.merge += t1 - t0;
-            self.times.fill += t2 - t1;
+            self.times.merge += t0.elapsed();
             self.times.frames += 1;
             frame.seq = self.seq;
             self.seq += 1;

@@ -1,0 +1,327 @@
+//! The NaN fill of one row with AVX-512, 16 columns at a time: neighbour validity as bit
+//! masks, masked loads (an invalid neighbour reads as +0.0, as `keep` gives the scalar
+//! fill) and masked stores into the holes only. Same IEEE operations in the same order as
+//! the scalar fill, so the same bits (tested against it); columns 0 and W-1 (wrap) go scalar.
+//!
+//! Written by hand because LLVM does not vectorise the scalar fill: its loads depend on
+//! per-pixel neighbour choices, which only masked loads and stores express.
+
+#![cfg(target_arch = "x86_64")]
+
+use core::arch::x86_64::*;
+use std::ops::Range;
+
+use super::fill::{Channels, FillError, FillStats, Rule, check_shape, fill_pixel};
+use super::frame::{FusedFrame, NO_SOURCE, mask};
+
+const LANES: usize = 16;
+
+/// `1 / n` for n neighbours, as the scalar fill's `INV` (lane n of a permute table).
+const INV: [f32; 16] = [
+    0.0,
+    1.0,
+    0.5,
+    1.0 / 3.0,
+    0.25,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+];
+/// `1 / n` rounded up, in f64: for a sum `t < 2^34` of four u32 times, `trunc(t * R[n])`
+/// is `t / n` exactly. (For n = 3 the product lies within 2^-19 above `t / 3`, whose
+/// fractional part is 0, 1/3 or 2/3; rounding to nearest cannot pass an integer.)
+const RINV_F64: [f64; 8] = [
+    0.0,
+    1.0,
+    0.5,
+    f64::from_bits(0x3FD5_5555_5555_5556),
+    0.25,
+    0.0,
+    0.0,
+    0.0,
+];
+
+/// Fills `rows` of `frame` like `fill::fill_rows` (same result and counts).
+///
+/// # Safety
+/// The CPU must have AVX-512 F, BW and VL.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,popcnt")]
+pub(super) unsafe fn fill_rows_avx512(
+    frame: &mut FusedFrame,
+    rows: Range<usize>,
+    rule: Rule,
+    stats: &mut FillStats,
+) -> Result<(), FillError> {
+    let n = check_shape(frame)?;
+    let (h, w) = (frame.height, frame.width);
+    let mut ch = Channels::of(frame, n);
+    for row in rows.start..rows.end.min(h) {
+        // SAFETY: the caller guarantees the features; `ch` holds `h * w` pixels per array.
+        unsafe { fill_inner_columns(&mut ch, row, h, w, rule, stats) };
+        // Columns 0 and W-1 have their left / right neighbour across the wrap.
+        let base = row * w;
+        let edges = [0, w - 1];
+        for &c in &edges[..if w > 1 { 2 } else { 1 }] {
+            let i = base + c;
+            if ch.mask[i] == mask::EMPTY && ch.source[i] != NO_SOURCE {
+                let left = if c == 0 { i + w - 1 } else { i - 1 };
+                let right = if c + 1 == w { base } else { i + 1 };
+                let up = if row > 0 { i - w } else { i };
+                let down = if row + 1 < h { i + w } else { i };
+                fill_pixel(&mut ch, i, [left, right, up, down], rule, stats);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Bits of the 16 lanes from column `c0` that lie in columns `1..w-1`.
+#[inline(always)]
+fn inner_lanes(c0: usize, w: usize) -> u16 {
+    let end = (w - 1).saturating_sub(c0).min(LANES); // lanes below column w - 1
+    let start = usize::from(c0 == 0); // column 0 is not inner
+    let upto = if end >= LANES {
+        u16::MAX
+    } else {
+        (1u16 << end).wrapping_sub(1)
+    };
+    upto & !((1u16 << start) - 1)
+}
+
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,popcnt")]
+unsafe fn fill_inner_columns(
+    ch: &mut Channels<'_>,
+    row: usize,
+    h: usize,
+    w: usize,
+    rule: Rule,
+    stats: &mut FillStats,
+) {
+    let mask_p = ch.mask.as_mut_ptr();
+    let source_p = ch.source.as_ptr();
+    let t_p = ch.t.as_mut_ptr();
+    let f_p = ch.f.each_mut().map(|c| c.as_mut_ptr());
+    let has_up = row > 0;
+    let has_down = row + 1 < h;
+    let base = row * w;
+    let zero8 = _mm_setzero_si128();
+    let measured8 = _mm_set1_epi8(mask::MEASURED as i8);
+    let no_source8 = _mm_set1_epi8(NO_SOURCE as i8);
+    let filled8 = _mm_set1_epi8(mask::FILLED as i8);
+    let one32 = _mm512_set1_epi32(1);
+    // SAFETY (for the whole loop): every load and store below is masked to lanes of columns
+    // 1..w-1 of this row (`inner`), so lane pointers at -1, +1 (same row), -w (only if a row
+    // above exists) and +w (only if a row below exists) are inside the `h * w` arrays;
+    // masked-off lanes are not accessed (AVX-512 masked loads do not fault on them).
+    // Pointers are formed with `wrapping_*` because a masked-off lane may lie outside.
+    // Even chunks first, then odd ones: a chunk's left and right neighbour loads overlap
+    // the neighbouring chunks' masked stores, which the CPU cannot forward to a load; done in
+    // order, every chunk waited for the previous one's stores to reach the cache (measured:
+    // a quarter of the fill's time on that one load).
+    let chunks = w.div_ceil(LANES);
+    for k in (0..chunks).step_by(2).chain((1..chunks).step_by(2)) {
+        let c0 = k * LANES;
+        let inner = inner_lanes(c0, w);
+        let i0 = base + c0;
+        if inner == 0 {
+            continue;
+        }
+        let own = unsafe { _mm_maskz_loadu_epi8(inner, mask_p.add(i0).cast()) };
+        let empty = _mm_mask_cmpeq_epi8_mask(inner, own, zero8);
+        if empty == 0 {
+            continue;
+        }
+        let src = unsafe { _mm_maskz_loadu_epi8(empty, source_p.add(i0).cast()) };
+        let cand = _mm_mask_cmpneq_epi8_mask(empty, src, no_source8);
+        if cand == 0 {
+            continue;
+        }
+        let at = |d: isize| mask_p.wrapping_add(i0).wrapping_offset(d).cast::<i8>();
+        let wi = w as isize;
+        let measured = |k: u16, p: *const i8| {
+            let m = unsafe { _mm_maskz_loadu_epi8(k, p) };
+            _mm_mask_cmpeq_epi8_mask(k, m, measured8)
+        };
+        let kl = measured(cand, at(-1));
+        let kr = measured(cand, at(1));
+        let ku = if has_up { measured(cand, at(-wi)) } else { 0 };
+        let kd = if has_down { measured(cand, at(wi)) } else { 0 };
+        let any = kl | kr | ku | kd;
+        let (cl, cr, cu, cd) = match rule {
+            Rule::Paper => (kl, kr, ku, kd),
+            Rule::EdgeAware { abs, rel } => {
+                let r = f_p[super::fill::RANGE];
+                let ld = |k: u16, d: isize| unsafe {
+                    _mm512_maskz_loadu_ps(k, r.wrapping_add(i0).wrapping_offset(d))
+                };
+                let (rl, rr, ru, rd) = (ld(kl, -1), ld(kr, 1), ld(ku, -wi), ld(kd, wi));
+                let agree = Agree::new(abs, rel);
+                let inf = _mm512_set1_ps(f32::INFINITY);
+                let ninf = _mm512_set1_ps(f32::NEG_INFINITY);
+                let mut lo = inf;
+                let mut hi = ninf;
+                for (k, v) in [(kl, rl), (kr, rr), (ku, ru), (kd, rd)] {
+                    lo = _mm512_mask_min_ps(lo, k, lo, v);
+                    hi = _mm512_mask_max_ps(hi, k, hi, v);
+                }
+                let two_or_more = (kl & (kr | ku | kd)) | (kr & (ku | kd)) | (ku & kd);
+                let all = two_or_more & agree.mask(lo, hi);
+                let lr = kl & kr & agree.mask(rl, rr);
+                let ud = ku & kd & agree.mask(ru, rd);
+                let rest = any & !all;
+                let use_lr = rest & lr & !ud;
+                let use_ud = rest & ud & !lr;
+                stats.rejected += (rest & !(use_lr | use_ud)).count_ones() as usize;
+                (
+                    (all & kl) | use_lr,
+                    (all & kr) | use_lr,
+                    (all & ku) | use_ud,
+                    (all & kd) | use_ud,
+                )
+            }
+        };
+        let fill = cl | cr | cu | cd;
+        stats.candidates += cand.count_ones() as usize;
+        stats.no_neighbour += (cand & !any).count_ones() as usize;
+        stats.filled += fill.count_ones() as usize;
+        if fill == 0 {
+            continue;
+        }
+        let count = _mm512_add_epi32(
+            _mm512_add_epi32(
+                _mm512_maskz_mov_epi32(cl, one32),
+                _mm512_maskz_mov_epi32(cr, one32),
+            ),
+            _mm512_add_epi32(
+                _mm512_maskz_mov_epi32(cu, one32),
+                _mm512_maskz_mov_epi32(cd, one32),
+            ),
+        );
+        let inv = _mm512_permutexvar_ps(count, unsafe { _mm512_loadu_ps(INV.as_ptr()) });
+        // Every load of the chunk before its first store: the channels lie at the same
+        // offset in their pages, so a store to one looks like (4K-aliases) a load of another
+        // at the same pixel, and a masked store cannot be forwarded: each load waited for the
+        // store to reach the cache (measured: 3x the time of the whole chunk).
+        let means = f_p.map(|p| {
+            let ld = |k: u16, d: isize| unsafe {
+                _mm512_maskz_loadu_ps(k, p.wrapping_add(i0).wrapping_offset(d))
+            };
+            let sum = _mm512_add_ps(
+                _mm512_add_ps(ld(cl, -1), ld(cr, 1)),
+                _mm512_add_ps(ld(cu, -wi), ld(cd, wi)),
+            );
+            _mm512_mul_ps(sum, inv)
+        });
+        // Times: the sum of four u32 needs 34 bits, exact in f64.
+        let ldt = |k: u16, d: isize| unsafe {
+            _mm512_maskz_loadu_epi32(k, t_p.wrapping_add(i0).wrapping_offset(d).cast())
+        };
+        let (tl, tr, tu, td) = (ldt(cl, -1), ldt(cr, 1), ldt(cu, -wi), ldt(cd, wi));
+        let rinv = unsafe { _mm512_loadu_pd(RINV_F64.as_ptr()) };
+        let half = |lo_half: bool| {
+            let pick = |v: __m512i| {
+                let v256 = if lo_half {
+                    _mm512_castsi512_si256(v)
+                } else {
+                    _mm512_extracti64x4_epi64::<1>(v)
+                };
+                _mm512_cvtepu32_pd(v256)
+            };
+            let sum = _mm512_add_pd(
+                _mm512_add_pd(pick(tl), pick(tr)),
+                _mm512_add_pd(pick(tu), pick(td)),
+            );
+            let n = if lo_half {
+                _mm512_castsi512_si256(count)
+            } else {
+                _mm512_extracti64x4_epi64::<1>(count)
+            };
+            let r = _mm512_permutexvar_pd(_mm512_cvtepu32_epi64(n), rinv);
+            _mm512_cvttpd_epu32(_mm512_mul_pd(sum, r))
+        };
+        let t = _mm512_inserti64x4::<1>(_mm512_castsi256_si512(half(true)), half(false));
+        for (p, mean) in f_p.into_iter().zip(means) {
+            unsafe { _mm512_mask_storeu_ps(p.add(i0), fill, mean) };
+        }
+        unsafe {
+            _mm512_mask_storeu_epi32(t_p.add(i0).cast(), fill, t);
+            _mm_mask_storeu_epi8(mask_p.add(i0).cast(), fill, filled8);
+        }
+    }
+}
+
+/// The edge-aware range agreement `|a - b| <= max(abs, rel * min(a, b))` on 16 lanes,
+/// with `f32::max`'s NaN rule (a NaN side yields the other).
+struct Agree {
+    abs: __m512,
+    rel: __m512,
+}
+
+impl Agree {
+    #[inline(always)]
+    fn new(abs: f32, rel: f32) -> Self {
+        // `vmaxps(x, abs)` returns `abs` when either is NaN: right for a NaN `x`; a NaN
+        // `abs` must yield `x`, which -inf does (and NaN vs NaN compares false either way).
+        let abs = if abs.is_nan() {
+            f32::NEG_INFINITY
+        } else {
+            abs
+        };
+        // SAFETY: only called from functions with AVX-512 F enabled.
+        unsafe {
+            Self {
+                abs: _mm512_set1_ps(abs),
+                rel: _mm512_set1_ps(rel),
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn mask(&self, a: __m512, b: __m512) -> u16 {
+        // SAFETY: as in `new`.
+        unsafe {
+            let tol = _mm512_max_ps(_mm512_mul_ps(self.rel, _mm512_min_ps(a, b)), self.abs);
+            _mm512_cmp_ps_mask::<_CMP_LE_OQ>(_mm512_abs_ps(_mm512_sub_ps(a, b)), tol)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn f64_reciprocals_divide_time_sums_exactly() {
+        // The vector fill's `trunc(t * RINV_F64[n])`, in scalar f64 (the same IEEE
+        // operations), against integer division, for every sum of four u32.
+        let max = 4 * u64::from(u32::MAX);
+        let edges = (0..200_000).chain(max - 200_000..=max);
+        let spread = (0..200_000u64).map(|k| k.wrapping_mul(0x9E37_79B9_7F4A_7C15) % (max + 1));
+        for t in edges.chain(spread) {
+            for (n, &r) in RINV_F64.iter().enumerate().take(5).skip(1) {
+                let q = (t as f64 * r).trunc() as u64;
+                assert_eq!(q, t / n as u64, "{t} / {n}");
+            }
+        }
+    }
+
+    #[test]
+    fn inner_lanes_leave_out_the_wrap_columns() {
+        assert_eq!(inner_lanes(0, 1), 0);
+        assert_eq!(inner_lanes(0, 2), 0);
+        assert_eq!(inner_lanes(0, 3), 0b10);
+        assert_eq!(inner_lanes(0, 16), 0x7FFE);
+        assert_eq!(inner_lanes(0, 17), 0xFFFE);
+        assert_eq!(inner_lanes(16, 17), 0);
+        assert_eq!(inner_lanes(16, 18), 0b1);
+        assert_eq!(inner_lanes(1008, 1024), 0x7FFF);
+    }
+}
