@@ -305,7 +305,13 @@ pub(super) fn fill_rows(
 }
 
 #[inline(always)]
-pub(super) fn fill_pixel(ch: &mut Channels<'_>, i: usize, nb: [usize; 4], rule: Rule, stats: &mut FillStats) {
+pub(super) fn fill_pixel(
+    ch: &mut Channels<'_>,
+    i: usize,
+    nb: [usize; 4],
+    rule: Rule,
+    stats: &mut FillStats,
+) {
     stats.candidates += 1;
     // Written out: `[T; 4]::map` here stayed an out-of-line call per pixel.
     let measured = [

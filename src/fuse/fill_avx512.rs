@@ -49,7 +49,9 @@ const RINV_F64: [f64; 8] = [
     0.0,
 ];
 
-/// Fills `rows` of `frame` like `fill::fill_rows` (same result and counts).
+/// Fills `rows` of `frame` like `fill::fill_rows` (same result and counts) for a frame
+/// written by the merge, where a MEASURED pixel's range is finite (`vminps` and `f32::min`
+/// differ only on NaN).
 ///
 /// # Safety
 /// The CPU must have AVX-512 F, BW and VL.
@@ -62,6 +64,9 @@ pub(super) unsafe fn fill_rows_avx512(
 ) -> Result<(), FillError> {
     let n = check_shape(frame)?;
     let (h, w) = (frame.height, frame.width);
+    if w == 0 {
+        return Ok(());
+    }
     let mut ch = Channels::of(frame, n);
     for row in rows.start..rows.end.min(h) {
         // SAFETY: the caller guarantees the features; `ch` holds `h * w` pixels per array.
@@ -123,9 +128,9 @@ unsafe fn fill_inner_columns(
     // masked-off lanes are not accessed (AVX-512 masked loads do not fault on them).
     // Pointers are formed with `wrapping_*` because a masked-off lane may lie outside.
     // Even chunks first, then odd ones: a chunk's left and right neighbour loads overlap
-    // the neighbouring chunks' masked stores, which the CPU cannot forward to a load; done in
-    // order, every chunk waited for the previous one's stores to reach the cache (measured:
-    // a quarter of the fill's time on that one load).
+    // the neighbouring chunks' masked stores, which the CPU cannot forward to a load, so in
+    // column order a chunk's loads would wait for the previous chunk's stores to reach the
+    // cache (perf put a quarter of the fill's samples on the first such load).
     let chunks = w.div_ceil(LANES);
     for k in (0..chunks).step_by(2).chain((1..chunks).step_by(2)) {
         let c0 = k * LANES;
@@ -208,8 +213,7 @@ unsafe fn fill_inner_columns(
         let inv = _mm512_permutexvar_ps(count, unsafe { _mm512_loadu_ps(INV.as_ptr()) });
         // Every load of the chunk before its first store: the channels lie at the same
         // offset in their pages, so a store to one looks like (4K-aliases) a load of another
-        // at the same pixel, and a masked store cannot be forwarded: each load waited for the
-        // store to reach the cache (measured: 3x the time of the whole chunk).
+        // at the same pixel or one row up or down, and the load waits for the store.
         let means = f_p.map(|p| {
             let ld = |k: u16, d: isize| unsafe {
                 _mm512_maskz_loadu_ps(k, p.wrapping_add(i0).wrapping_offset(d))
@@ -270,11 +274,7 @@ impl Agree {
     fn new(abs: f32, rel: f32) -> Self {
         // `vmaxps(x, abs)` returns `abs` when either is NaN: right for a NaN `x`; a NaN
         // `abs` must yield `x`, which -inf does (and NaN vs NaN compares false either way).
-        let abs = if abs.is_nan() {
-            f32::NEG_INFINITY
-        } else {
-            abs
-        };
+        let abs = if abs.is_nan() { f32::NEG_INFINITY } else { abs };
         // SAFETY: only called from functions with AVX-512 F enabled.
         unsafe {
             Self {

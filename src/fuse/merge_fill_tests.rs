@@ -167,7 +167,11 @@ fn corner_holes_take_known_means_in_one_pass() {
         let m = OrganizedMerger { isa, ..m.clone() };
         let mut out = m.new_frame();
         let s = m.merge_fill_into(&set, &paper, &mut out).unwrap();
-        assert_eq!((s.candidates, s.filled, s.no_neighbour), (5, 5, 0), "{isa:?}");
+        assert_eq!(
+            (s.candidates, s.filled, s.no_neighbour),
+            (5, 5, 0),
+            "{isa:?}"
+        );
         // Column times are 0, 100, 200, 300 ns.
         let want = [
             (0, (2.0 + 11.0) / 2.0, 50), // right (0,1) and down (1,0); (0,3) is a hole

@@ -89,7 +89,9 @@ impl OrganizedMerger {
             Isa::Avx2 => unsafe { self.filled_rows_avx2(set, reference, out, rule, &mut stats) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: `Isa::Avx512` is only chosen when the running CPU has its features.
-            Isa::Avx512 => unsafe { self.filled_rows_avx512(set, reference, out, rule, &mut stats) },
+            Isa::Avx512 => unsafe {
+                self.filled_rows_avx512(set, reference, out, rule, &mut stats)
+            },
         }?;
         Ok(stats)
     }
