@@ -131,6 +131,9 @@ unsafe fn fill_inner_columns(
     // the neighbouring chunks' masked stores, which the CPU cannot forward to a load, so in
     // column order a chunk's loads would wait for the previous chunk's stores to reach the
     // cache (perf put a quarter of the fill's samples on the first such load).
+    let mut plans = [Plan::default(); BATCH];
+    let mut invs = [_mm512_setzero_ps(); BATCH];
+    let mut planned = 0;
     let chunks = w.div_ceil(LANES);
     for k in (0..chunks).step_by(2).chain((1..chunks).step_by(2)) {
         let c0 = k * LANES;
@@ -211,19 +214,6 @@ unsafe fn fill_inner_columns(
             ),
         );
         let inv = _mm512_permutexvar_ps(count, unsafe { _mm512_loadu_ps(INV.as_ptr()) });
-        // Every load of the chunk before its first store: the channels lie at the same
-        // offset in their pages, so a store to one looks like (4K-aliases) a load of another
-        // at the same pixel or one row up or down, and the load waits for the store.
-        let means = f_p.map(|p| {
-            let ld = |k: u16, d: isize| unsafe {
-                _mm512_maskz_loadu_ps(k, p.wrapping_add(i0).wrapping_offset(d))
-            };
-            let sum = _mm512_add_ps(
-                _mm512_add_ps(ld(cl, -1), ld(cr, 1)),
-                _mm512_add_ps(ld(cu, -wi), ld(cd, wi)),
-            );
-            _mm512_mul_ps(sum, inv)
-        });
         // Times: the sum of four u32 needs 34 bits, exact in f64.
         let ldt = |k: u16, d: isize| unsafe {
             _mm512_maskz_loadu_epi32(k, t_p.wrapping_add(i0).wrapping_offset(d).cast())
@@ -252,12 +242,59 @@ unsafe fn fill_inner_columns(
             _mm512_cvttpd_epu32(_mm512_mul_pd(sum, r))
         };
         let t = _mm512_inserti64x4::<1>(_mm512_castsi256_si512(half(true)), half(false));
-        for (p, mean) in f_p.into_iter().zip(means) {
-            unsafe { _mm512_mask_storeu_ps(p.add(i0), fill, mean) };
-        }
         unsafe {
             _mm512_mask_storeu_epi32(t_p.add(i0).cast(), fill, t);
             _mm_mask_storeu_epi8(mask_p.add(i0).cast(), fill, filled8);
+        }
+        plans[planned] = Plan {
+            i0,
+            cl,
+            cr,
+            cu,
+            cd,
+            fill,
+        };
+        invs[planned] = inv;
+        planned += 1;
+        if planned == BATCH {
+            // SAFETY: as for the loop; the plans hold that loop's masks.
+            unsafe { fill_channels(&f_p, &plans[..planned], &invs[..planned], wi) };
+            planned = 0;
+        }
+    }
+    // SAFETY: as above.
+    unsafe { fill_channels(&f_p, &plans[..planned], &invs[..planned], w as isize) };
+}
+
+/// Chunks planned per batch of channel passes.
+const BATCH: usize = 64;
+
+/// One chunk's neighbour choice: first pixel, neighbours used per lane, lanes filled.
+#[derive(Clone, Copy, Default)]
+struct Plan {
+    i0: usize,
+    cl: u16,
+    cr: u16,
+    cu: u16,
+    cd: u16,
+    fill: u16,
+}
+
+/// The float channels of the planned chunks, one channel at a time: the channel arrays
+/// lie at the same offset in their pages, so a pixel's 8 channels x 3 rows all fall in one
+/// L1 set (12 ways), and a store to one channel 4K-aliases loads of the others.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,popcnt")]
+unsafe fn fill_channels(f_p: &[*mut f32; 7], plans: &[Plan], invs: &[__m512], wi: isize) {
+    for &p in f_p {
+        for (c, &inv) in plans.iter().zip(invs) {
+            let ld = |k: u16, d: isize| unsafe {
+                _mm512_maskz_loadu_ps(k, p.wrapping_add(c.i0).wrapping_offset(d))
+            };
+            let sum = _mm512_add_ps(
+                _mm512_add_ps(ld(c.cl, -1), ld(c.cr, 1)),
+                _mm512_add_ps(ld(c.cu, -wi), ld(c.cd, wi)),
+            );
+            unsafe { _mm512_mask_storeu_ps(p.add(c.i0), c.fill, _mm512_mul_ps(sum, inv)) };
         }
     }
 }
