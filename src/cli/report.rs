@@ -339,9 +339,8 @@ pub fn run_summary(p: &ProcessorSummary) -> String {
         );
         let _ = writeln!(
             s,
-            "stage times per frame: merge {:.3} ms, fill {:.3} ms",
-            ms(t.merge, t.frames),
-            ms(t.fill, t.frames)
+            "stage times per frame: merge + fill {:.3} ms (one pass)",
+            ms(t.merge, t.frames)
         );
     }
     for (i, k) in p.sinks.iter().enumerate() {

@@ -23,9 +23,6 @@ pub struct StageTimes {
     /// (`OrganizedMerger::merge_fill_into`, rows filled while in cache), so the time cannot
     /// be split between them.
     pub merge: Duration,
-    /// Always zero since merge and fill became one pass (see `merge`); kept for the
-    /// summary's format.
-    pub fill: Duration,
     pub frames: u64,
 }
 
