@@ -416,10 +416,9 @@ impl Gicp {
             ) else {
                 continue;
             };
-            let Some(m) = (rt * ct * r + cs).try_inverse() else {
+            let Some((m, res)) = source_frame_terms(&r, &rt, &q, pt, cs, ct) else {
                 continue;
             };
-            let res = rt * (to_vec(pt) - q);
             let px = skew(&ps);
             let a = px.transpose() * m;
             let m_res = m * res;
@@ -459,10 +458,10 @@ impl Gicp {
                 ) else {
                     continue;
                 };
-                let Some(m) = (rt * ct * r + cs).try_inverse() else {
+                let q = r * to_vec(ps) + tr;
+                let Some((m, res)) = source_frame_terms(&r, &rt, &q, pt, cs, ct) else {
                     continue;
                 };
-                let res = rt * (to_vec(pt) - (r * to_vec(ps) + tr));
                 error += res.dot(&(m * res));
             }
             error
@@ -521,6 +520,21 @@ impl Sums {
 struct Block {
     sums: Sums,
     pairs: Vec<(u32, u32)>,
+}
+
+/// One correspondence in the source frame: M' = (R^T C_t R + C_s)^-1 and r' = R^T (p_t - q)
+/// with q = R p_s + t the transformed source point; `None` when the sum is singular.
+#[inline]
+fn source_frame_terms(
+    r: &Matrix3<f64>,
+    rt: &Matrix3<f64>,
+    q: &Vector3<f64>,
+    pt: &Point,
+    cs: &Matrix3<f64>,
+    ct: &Matrix3<f64>,
+) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+    let m = (rt * ct * r + cs).try_inverse()?;
+    Some((m, rt * (to_vec(pt) - q)))
 }
 
 #[inline]
