@@ -178,11 +178,21 @@ pub fn clean(
     transform_into(initial, levelled, &mut in_map);
     out.clear();
     let (mut dropped, mut unseen) = (0, 0);
+    // Both tests below only ask whether the map is within their radius: a search bounded by
+    // the larger stops early for the points the fixed scanner never saw, often half of them.
+    let reach = if s.coverage_m > 0.0 {
+        s.dynamic_radius_m.max(s.coverage_m)
+    } else {
+        s.dynamic_radius_m
+    };
     // The searches on rayon's pool, the result in point order.
     let class: Vec<(bool, bool)> = in_map
         .par_iter()
         .map(|q| {
-            let near_map = map.cloud().nearest(q).map(|(_, d2)| d2.sqrt());
+            let near_map = map
+                .cloud()
+                .nearest_within(q, reach)
+                .map(|(_, d2)| d2.sqrt());
             let moving = dynamic.nearest_within(q, s.clean_radius_m).is_some()
                 && near_map.is_none_or(|d| d > s.dynamic_radius_m);
             // Why: a mobile point beyond the fixed scanner's view (outside its field, in a
