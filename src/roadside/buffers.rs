@@ -207,10 +207,11 @@ impl NavHistory {
             .ok()?;
         let (east, north) = (d.x, d.y);
         let (ya, yb) = (qa.euler_angles().2, qb.euler_angles().2);
-        let yaw = ya + 0.5 * wrap(yb - ya);
+        let turn = wrap(yb - ya);
+        let yaw = ya + 0.5 * turn;
         Some(Motion {
             speed_mps: (east * yaw.cos() + north * yaw.sin()) / dt,
-            yaw_rate: wrap(yb - ya) / dt,
+            yaw_rate: turn / dt,
         })
     }
 

@@ -64,7 +64,7 @@ pub fn identify_and_align(
                 dynamic,
                 map_yaw,
                 [scanner.x, scanner.y],
-                s.vehicle_footprint_m,
+                [s.vehicle_size_m[0], s.vehicle_size_m[1]],
             )
         });
     // Horizontal position from the identification; height from the GNSS hint, because the

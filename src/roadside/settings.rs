@@ -93,10 +93,9 @@ pub struct StageSettings {
     pub clustering: EuclideanClustering,
     pub identifier: ProbeIdentifier,
     pub body_centre: Vector3<f64>,
-    /// The probe body's length and width (metres), to place it from the faces seen.
-    pub vehicle_footprint_m: [f64; 2],
     /// The probe body's length, width and height (metres): the box of the time guarantee,
-    /// centred at `body_centre` in the vehicle frame.
+    /// centred at `body_centre` in the vehicle frame; its footprint places the body from the
+    /// faces seen.
     pub vehicle_size_m: [f64; 3],
     pub max_range_m: f32,
     /// Dynamic points this close above the ground are not clustered (0: all are).
@@ -227,7 +226,6 @@ impl StageSettings {
             },
             identifier,
             body_centre: Vector3::from(cfg.body_centre_in_vehicle_m),
-            vehicle_footprint_m: [f64::from(l), f64::from(w)],
             vehicle_size_m: [f64::from(l), f64::from(w), f64::from(h)],
             max_range_m: cfg.max_range_m,
             ground_clearance_m: cfg.ground_clearance_m,
