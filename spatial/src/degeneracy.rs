@@ -60,6 +60,16 @@ pub struct Degeneracy {
     pub lever_m: [f64; 3],
 }
 
+/// Takes axis `i` out of `h`: its row and column zeroed and its diagonal set to `d`, so a
+/// solve takes no step along it and an eigen-analysis sees it at `d`.
+pub(crate) fn pin_axis(h: &mut Matrix6<f64>, i: usize, d: f64) {
+    for k in 0..6 {
+        h[(i, k)] = 0.0;
+        h[(k, i)] = 0.0;
+    }
+    h[(i, i)] = d;
+}
+
 /// Normalises `h` (ordered [rotation; translation] about the source origin) to rotations about
 /// `centroid`, scaled by `lever_m` (per rotation axis) into metres of displacement, and
 /// decomposes it.
@@ -97,11 +107,7 @@ pub fn analyse_holding(
         .map(|k| free[(k, k)])
         .fold(0.0, f64::max);
     for i in (0..6).filter(|&i| held[i]) {
-        for k in 0..6 {
-            hn[(i, k)] = 0.0;
-            hn[(k, i)] = 0.0;
-        }
-        hn[(i, i)] = d;
+        pin_axis(&mut hn, i, d);
     }
     let eig = SymmetricEigen::new(0.5 * (hn + hn.transpose()));
     let mut order = [0usize, 1, 2, 3, 4, 5];

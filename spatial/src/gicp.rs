@@ -11,8 +11,8 @@ use thiserror::Error;
 
 use crate::cloud::{IndexedCloud, Point};
 use crate::covariance::plane_covariances;
-use crate::degeneracy::analyse_holding;
 pub use crate::degeneracy::{Degeneracy, Direction};
+use crate::degeneracy::{analyse_holding, pin_axis};
 use crate::se3::{exp, skew};
 use crate::voxel::VoxelGrid;
 
@@ -178,12 +178,7 @@ impl Linearised {
                 .filter(|&k| !held[k])
                 .map(|k| self.h_free[(k, k)])
                 .fold(0.0, f64::max);
-            let d = if d > 0.0 { d } else { 1.0 };
-            for k in 0..6 {
-                self.h[(i, k)] = 0.0;
-                self.h[(k, i)] = 0.0;
-            }
-            self.h[(i, i)] = d;
+            pin_axis(&mut self.h, i, if d > 0.0 { d } else { 1.0 });
             self.b[i] = 0.0;
         }
     }
