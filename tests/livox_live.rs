@@ -8,7 +8,9 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use twinfuse::config::{Config, DaemonConfig, LivoxConfig, LivoxModel, SensorConfig};
+use twinfuse::config::{
+    Config, DaemonConfig, LivoxConfig, LivoxModel, RoadsideConfig, SensorConfig,
+};
 use twinfuse::pipeline::live::start_live_with;
 use twinfuse::time::ClockSource;
 use twinfuse_livox::DeviceType;
@@ -44,6 +46,22 @@ fn emulate(port: u16, dev: DeviceType, code: &str, z: f64) -> LivoxEmulator {
     .unwrap()
 }
 
+/// The fixed AVIA 4 m up and the HORIZON 2 m up, with `roadside` as given.
+fn avia_and_horizon(roadside: Option<RoadsideConfig>, base_dir: PathBuf) -> Config {
+    Config {
+        daemon: DaemonConfig::default(),
+        sensors: vec![
+            device("avia", LivoxModel::Avia, "3WEDH7600101621", 4.0),
+            device("horizon", LivoxModel::Horizon, "1HDDH1200100801", 2.0),
+        ],
+        fusion: None,
+        serial: Vec::new(),
+        sinks: Vec::new(),
+        roadside,
+        base_dir,
+    }
+}
+
 fn wait_until(deadline: Duration, mut f: impl FnMut() -> bool) -> bool {
     let end = Instant::now() + deadline;
     while Instant::now() < end {
@@ -57,18 +75,7 @@ fn wait_until(deadline: Duration, mut f: impl FnMut() -> bool) -> bool {
 
 #[test]
 fn avia_and_horizon_live_with_a_device_that_stops_and_comes_back() {
-    let cfg = Config {
-        daemon: DaemonConfig::default(),
-        sensors: vec![
-            device("avia", LivoxModel::Avia, "3WEDH7600101621", 4.0),
-            device("horizon", LivoxModel::Horizon, "1HDDH1200100801", 2.0),
-        ],
-        fusion: None,
-        serial: Vec::new(),
-        sinks: Vec::new(),
-        roadside: None,
-        base_dir: PathBuf::new(),
-    };
+    let cfg = avia_and_horizon(None, PathBuf::new());
     let batches = Arc::new(Mutex::new(Vec::new()));
     let b = batches.clone();
     let live = start_live_with(&cfg, Vec::new(), move |p| {
@@ -156,7 +163,7 @@ fn avia_and_horizon_live_with_a_device_that_stops_and_comes_back() {
 #[test]
 fn the_roadside_stage_runs_live_and_writes_its_files_at_stop() {
     let dir = tempfile::tempdir().unwrap();
-    let roadside: twinfuse::config::RoadsideConfig = toml::from_str(
+    let roadside: RoadsideConfig = toml::from_str(
         r#"
         fixed = "avia"
         probe = "horizon"
@@ -170,18 +177,7 @@ fn the_roadside_stage_runs_live_and_writes_its_files_at_stop() {
         "#,
     )
     .unwrap();
-    let cfg = Config {
-        daemon: DaemonConfig::default(),
-        sensors: vec![
-            device("avia", LivoxModel::Avia, "3WEDH7600101621", 4.0),
-            device("horizon", LivoxModel::Horizon, "1HDDH1200100801", 2.0),
-        ],
-        fusion: None,
-        serial: Vec::new(),
-        sinks: Vec::new(),
-        roadside: Some(roadside),
-        base_dir: dir.path().to_path_buf(),
-    };
+    let cfg = avia_and_horizon(Some(roadside), dir.path().to_path_buf());
     let records = Arc::new(Mutex::new(Vec::new()));
     let r = records.clone();
     let live = start_live_with(&cfg, Vec::new(), move |p| {
