@@ -10,11 +10,14 @@ use rand_distr::{Distribution, Normal};
 use twinfuse_xsens::{Reals, Sample, UtcTime, emit_mtdata2, xdi::DataId};
 
 use super::clock::civil_of_tai;
+use super::timeline::SerialTimeline;
 use super::vehicle::Probe;
 use crate::SimError;
 use crate::sensor::mix_seed;
 
 pub const SAMPLE_PERIOD_NS: i64 = 10_000_000;
+/// A sample leaves the MTi about this long after its sample time (filter and framing).
+const OUTPUT_LATENCY_NS: i64 = 2_000_000;
 /// Total one-sigma attitude error (bias and white together), degrees: roll, pitch, yaw.
 pub const ATTITUDE_SIGMA_DEG: [f64; 3] = [0.2, 0.2, 0.8];
 /// Share of the variance in the bias: 0.8^2 + 0.6^2 = 1.
@@ -43,14 +46,14 @@ fn noise_err(e: rand_distr::NormalError) -> SimError {
     }
 }
 
-/// Writes `seconds` of samples; returns how many.
+/// Writes `seconds` of samples; returns when each is due on the wire.
 pub fn write_ahrs(
     probe: &Probe,
     start_tai_ns: i64,
     seconds: f64,
     seed: u64,
     path: &Path,
-) -> Result<u64, SimError> {
+) -> Result<SerialTimeline, SimError> {
     let mut rng = StdRng::seed_from_u64(mix_seed(seed, 0x4148_5253, 0));
     let unit = Normal::new(0.0, 1.0).map_err(noise_err)?;
     let sigma = ATTITUDE_SIGMA_DEG.map(f64::to_radians);
@@ -65,6 +68,7 @@ pub fn write_ahrs(
     let (mut out, mut scratch, mut msg) = (Vec::new(), Vec::new(), Vec::new());
     let mut s = Sample::default();
     let n = (seconds.max(0.0) * 1e9 / SAMPLE_PERIOD_NS as f64).ceil() as i64;
+    let mut timeline = SerialTimeline::default();
     for k in 0..n {
         let t_ns = k * SAMPLE_PERIOD_NS;
         let t_s = t_ns as f64 * 1e-9;
@@ -123,10 +127,11 @@ pub fn write_ahrs(
             reason: e.to_string(),
         })?;
         out.extend_from_slice(&msg);
+        timeline.push(start_tai_ns + t_ns + OUTPUT_LATENCY_NS, out.len());
     }
     std::fs::write(path, &out).map_err(|source| SimError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    Ok(n.max(0) as u64)
+    Ok(timeline)
 }

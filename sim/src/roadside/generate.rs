@@ -14,6 +14,7 @@ use super::facts::{
 use super::lidar::{LivoxRun, StreamSummary, write_livox};
 use super::scene::{self, Layout, fixed_pose};
 use super::site::{FRAME_PERIOD_NS, JPRCS_ZONE, START_TAI_NS, Site, WORLD_ORIGIN, pose_of};
+use super::timeline::SerialTimeline;
 use super::vehicle::{Probe, VEHICLE_SIZE_M};
 use super::{ahrs, gnss};
 use crate::SimError;
@@ -44,6 +45,9 @@ pub struct RoadsideOptions {
     pub feature_poor: bool,
     /// Mobile clock error (stamps = true + this); `None`: drawn from the seed in +-100 ms.
     pub clock_offset_ns: Option<i64>,
+    /// True time of the scenario's start (TAI ns): [`START_TAI_NS`] for files, a moment just
+    /// ahead of the host clock for a live run, so the devices' clocks read the host's time.
+    pub start_tai_ns: i64,
 }
 
 impl RoadsideOptions {
@@ -53,6 +57,7 @@ impl RoadsideOptions {
             seconds,
             feature_poor: false,
             clock_offset_ns: None,
+            start_tai_ns: START_TAI_NS,
         }
     }
 
@@ -103,8 +108,21 @@ fn write_text(path: &Path, text: &str) -> Result<(), SimError> {
     })
 }
 
+/// A generated scenario: its facts and when each serial message is due on the wire.
+#[derive(Clone, Debug)]
+pub struct Generated {
+    pub facts: ScenarioFacts,
+    pub gnss: SerialTimeline,
+    pub ahrs: SerialTimeline,
+}
+
 /// Generates the scenario into `dir` (created if missing) and returns its facts.
 pub fn generate(opts: &RoadsideOptions, dir: &Path) -> Result<ScenarioFacts, SimError> {
+    generate_timed(opts, dir).map(|g| g.facts)
+}
+
+/// As [`generate`], with the serial logs' schedules a live run needs.
+pub fn generate_timed(opts: &RoadsideOptions, dir: &Path) -> Result<Generated, SimError> {
     if !(opts.seconds.is_finite() && opts.seconds > 0.0 && opts.seconds <= MAX_SECONDS) {
         return Err(config_err(
             "seconds",
@@ -129,17 +147,17 @@ pub fn generate(opts: &RoadsideOptions, dir: &Path) -> Result<ScenarioFacts, Sim
     let facts = facts(opts, offset, &site, &probe)?;
 
     let probe_stream = stream_lidars(opts, offset, &layout, &probe, dir)?;
-    gnss::write_gnss(
+    let gnss = gnss::write_gnss(
         &probe,
         &site,
-        START_TAI_NS,
+        opts.start_tai_ns,
         opts.seconds,
         opts.seed,
         &dir.join(GNSS_LOG),
     )?;
-    ahrs::write_ahrs(
+    let ahrs = ahrs::write_ahrs(
         &probe,
-        START_TAI_NS,
+        opts.start_tai_ns,
         opts.seconds,
         opts.seed,
         &dir.join(AHRS_LOG),
@@ -151,9 +169,16 @@ pub fn generate(opts: &RoadsideOptions, dir: &Path) -> Result<ScenarioFacts, Sim
         source,
     })?;
     write_text(&facts_path, &(json + "\n"))?;
-    write_truth(&probe_stream, offset, &site, &probe, &dir.join(TRUTH_FILE))?;
+    write_truth(
+        &probe_stream,
+        offset,
+        &facts,
+        &site,
+        &probe,
+        &dir.join(TRUTH_FILE),
+    )?;
     write_text(&dir.join(CONFIG_FILE), &config_text(&facts))?;
-    Ok(facts)
+    Ok(Generated { facts, gnss, ahrs })
 }
 
 fn facts(
@@ -176,7 +201,7 @@ fn facts(
         name: opts.name().into(),
         seed: opts.seed,
         feature_poor: opts.feature_poor,
-        start_tai_ns: START_TAI_NS,
+        start_tai_ns: opts.start_tai_ns,
         duration_s: opts.seconds,
         frame_period_ns: FRAME_PERIOD_NS,
         world_origin: WORLD_ORIGIN,
@@ -230,7 +255,7 @@ fn stream_lidars(
         pattern: ScanPattern { fov: Fov::AVIA },
         layout,
         pose: &fixed_fn,
-        start_tai_ns: START_TAI_NS,
+        start_tai_ns: opts.start_tai_ns,
         clock_offset_ns: 0,
         seconds: opts.seconds,
         seed: opts.seed,
@@ -241,7 +266,7 @@ fn stream_lidars(
         pattern: ScanPattern { fov: Fov::HORIZON },
         layout,
         pose: &probe_fn,
-        start_tai_ns: START_TAI_NS,
+        start_tai_ns: opts.start_tai_ns,
         clock_offset_ns: offset,
         seconds: opts.seconds,
         seed: opts.seed,
@@ -260,6 +285,7 @@ fn stream_lidars(
 fn write_truth(
     stream: &StreamSummary,
     offset: i64,
+    facts: &ScenarioFacts,
     site: &Site,
     probe: &Probe,
     path: &Path,
@@ -270,7 +296,7 @@ fn write_truth(
     for (seq, (&index, counts)) in stream.frames.iter().enumerate() {
         let t_stamped = index * FRAME_PERIOD_NS;
         let t_true = t_stamped - offset;
-        let mid_s = (t_true + FRAME_PERIOD_NS / 2 - START_TAI_NS) as f64 * 1e-9;
+        let mid_s = (t_true + FRAME_PERIOD_NS / 2 - facts.start_tai_ns) as f64 * 1e-9;
         let lidar = probe.lidar_pose(mid_s);
         let line = ProbeFrameTruth {
             seq: seq as u64,

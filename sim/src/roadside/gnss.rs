@@ -12,11 +12,15 @@ use twinfuse_ubx::{FixType, NavEoe, NavHpPosLlh, NavPvt, UtcFields, write_ubx_fr
 
 use super::clock::{civil_of_tai, itow_ms_of_tai};
 use super::site::{GEOID_UNDULATION_M, Site};
+use super::timeline::SerialTimeline;
 use super::vehicle::Probe;
 use crate::SimError;
 use crate::sensor::mix_seed;
 
 pub const EPOCH_PERIOD_NS: i64 = 100_000_000;
+/// An epoch's solution leaves the receiver this long after the epoch (the F9P's navigation
+/// latency at 10 Hz is a few tens of ms).
+const OUTPUT_LATENCY_NS: i64 = 30_000_000;
 /// One-sigma RTK-fixed noise, metres (F9P datasheet class: 1 cm + 1 ppm horizontal).
 pub const H_SIGMA_M: f64 = 0.01;
 pub const V_SIGMA_M: f64 = 0.02;
@@ -54,7 +58,7 @@ fn split_e4(m: f64) -> (i32, i8) {
     (mm as i32, (e4 - mm * 10) as i8)
 }
 
-/// Writes `seconds` of epochs; returns the number of epochs.
+/// Writes `seconds` of epochs; returns when each epoch's messages are due on the wire.
 pub fn write_gnss(
     probe: &Probe,
     site: &Site,
@@ -62,7 +66,7 @@ pub fn write_gnss(
     seconds: f64,
     seed: u64,
     path: &Path,
-) -> Result<u64, SimError> {
+) -> Result<SerialTimeline, SimError> {
     let mut rng = StdRng::seed_from_u64(mix_seed(seed, 0x474e_5353, 0));
     let normal = |s: f64| {
         Normal::new(0.0, s).map_err(|e| SimError::Config {
@@ -72,6 +76,7 @@ pub fn write_gnss(
     };
     let (nh, nv) = (normal(H_SIGMA_M)?, normal(V_SIGMA_M)?);
     let mut out = Vec::new();
+    let mut timeline = SerialTimeline::default();
     let n = (seconds.max(0.0) * 1e9 / EPOCH_PERIOD_NS as f64).ceil() as i64;
     for k in 0..n {
         let t_ns = k * EPOCH_PERIOD_NS;
@@ -150,12 +155,13 @@ pub fn write_gnss(
         frame(id::NAV_PVT, &pvt.emit(), &mut out)?;
         frame(id::NAV_HPPOSLLH, &hp.emit(), &mut out)?;
         frame(id::NAV_EOE, &NavEoe { itow_ms }.emit(), &mut out)?;
+        timeline.push(tai + OUTPUT_LATENCY_NS, out.len());
     }
     std::fs::write(path, &out).map_err(|source| SimError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    Ok(n.max(0) as u64)
+    Ok(timeline)
 }
 
 #[cfg(test)]
