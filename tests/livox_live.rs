@@ -42,6 +42,7 @@ fn emulate(port: u16, dev: DeviceType, code: &str, z: f64) -> LivoxEmulator {
         scene: Scene::street(),
         stamps: EmulatorStamps::NoSync,
         imu: false,
+        playback: None,
     })
     .unwrap()
 }

@@ -49,6 +49,7 @@ fn ptp_stamped_avia_with_imu_at_200_hz() {
         scene: Scene::street(),
         stamps: EmulatorStamps::Ptp,
         imu: true,
+        playback: None,
     })
     .unwrap();
     let end = std::time::Instant::now() + Duration::from_secs(3);

@@ -3,16 +3,17 @@
 //! (data type 2; timestamp type 0, or 1 as if following a PTP grandmaster) of its
 //! non-repetitive pattern at 240 000 points/s, ray-cast against the simulator's scene, and,
 //! when asked, IMU packets (data type 6) at 200 Hz, keeping the ground truth of what it
-//! sent. It can be told to go silent (stop answering and sending) and to come back as if
-//! restarted.
+//! sent; or it plays recorded packets at their times ([`Playback`]). It can be told to go
+//! silent (stop answering and sending) and to come back as if restarted.
 
 pub mod pattern;
+mod playback;
 
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use nalgebra::Vector3;
 use twinfuse_livox::{
@@ -23,10 +24,14 @@ use twinfuse_livox::{
 
 use crate::scene::{Ray, Scene};
 pub use pattern::{Fov, POINT_INTERVAL_NS, ScanPattern};
+pub use playback::Playback;
 
 const SAMPLES_PER_PACKET: u64 = 96;
 /// Packets sent per wake-up: 25 x 96 samples = 10 ms of points.
 const PACKETS_PER_TICK: u64 = 25;
+/// Recorded packets sent per wake-up at most: a late thread catches up in a few wake-ups
+/// instead of bursting a second of packets into the host's socket buffer.
+const PLAYBACK_PER_TICK: usize = 100;
 const MAX_RANGE_M: f64 = 200.0;
 /// IMU push period of the SDK 1 models (200 Hz).
 const IMU_PERIOD_NS: u64 = 5_000_000;
@@ -56,6 +61,9 @@ pub struct LivoxEmulatorConfig {
     pub stamps: EmulatorStamps,
     /// Send IMU packets (a level device at rest: 1 g up, no rotation) at 200 Hz.
     pub imu: bool,
+    /// Send these recorded packets at their times instead of ray-casting `scene` (`position`,
+    /// `stamps` and `imu` are then unused): the packets carry their own stamps.
+    pub playback: Option<Arc<Playback>>,
 }
 
 /// What the device did, for tests.
@@ -97,6 +105,7 @@ impl LivoxEmulator {
             sampling: false,
             next_sample: 0,
             next_imu: 0,
+            next_recorded: 0,
             started: Instant::now(),
             ptp_epoch_ns: 0,
             last_broadcast: None,
@@ -162,6 +171,8 @@ struct Device {
     sampling: bool,
     next_sample: u64,
     next_imu: u64,
+    /// Index of the next recorded packet to send.
+    next_recorded: usize,
     started: Instant,
     /// PTP time at `started`, ns.
     ptp_epoch_ns: u64,
@@ -267,6 +278,12 @@ impl Device {
                         .map_or(0, |d| d.as_nanos() as u64);
                     self.next_sample = 0;
                     self.next_imu = 0;
+                    // A device sends only what it samples after the start.
+                    self.next_recorded = self
+                        .cfg
+                        .playback
+                        .as_ref()
+                        .map_or(0, |p| p.first_due_from(unix_now_ns()));
                 }
                 self.sampling = on && self.session.is_some();
                 Reply::SampleControl(ok)
@@ -323,6 +340,10 @@ impl Device {
             return;
         };
         let data_to = session.data;
+        if self.cfg.playback.is_some() {
+            self.stream_recorded(data_to);
+            return;
+        }
         let elapsed_ns = self.started.elapsed().as_nanos() as u64;
         if self.cfg.imu {
             self.stream_imu(session.imu, elapsed_ns);
@@ -391,4 +412,33 @@ impl Device {
             });
         }
     }
+}
+
+impl Device {
+    /// Sends every recorded packet whose time has come, at most a wake-up's worth.
+    fn stream_recorded(&mut self, data_to: SocketAddr) {
+        let Some(playback) = self.cfg.playback.clone() else {
+            return;
+        };
+        let now = unix_now_ns();
+        let mut sent = 0;
+        while sent < PLAYBACK_PER_TICK
+            && let Some((due, payload)) = playback.get(self.next_recorded)
+            && due <= now
+        {
+            let _ = self.sock.send_to(payload, data_to);
+            self.next_recorded += 1;
+            sent += 1;
+            self.bump(|t| {
+                t.packets += 1;
+                t.samples += SAMPLES_PER_PACKET;
+            });
+        }
+    }
+}
+
+fn unix_now_ns() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
 }
