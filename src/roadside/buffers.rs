@@ -190,6 +190,13 @@ impl NavHistory {
         }
     }
 
+    /// True when both a fix and an attitude at or after `t` have arrived: live, nav lags
+    /// the LiDAR by the receivers' latency, so a frame's lookups wait for it.
+    pub fn covers(&self, t: Timestamp) -> bool {
+        let newest = |v: Option<Timestamp>| v.is_some_and(|n| n >= t);
+        newest(self.fixes.back().map(|e| e.0)) && newest(self.attitudes.back().map(|e| e.0))
+    }
+
     /// The probe's forward speed and yaw rate at `t`: central differences over
     /// +-`half_ns` of the GNSS track (projected on the heading) and of the AHRS yaw. `None`
     /// without fixes and attitudes on both sides, or with fixes off the ellipsoid's range.

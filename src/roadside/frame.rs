@@ -12,6 +12,10 @@ use super::preprocess::{BaseMapState, level_mobile};
 use super::record::{FramePoints, GeodeticOut, GuaranteeRecord};
 use super::{RoadsideStage, buffers, identify, integrate, reasons, register, timeguard};
 
+/// Speed and turn are taken over +-250 ms of the nav streams: over shorter spans RTK noise
+/// is centimetres per second. A frame waits for nav this far past its stamp.
+pub(crate) const MOTION_HALF_NS: i64 = 250_000_000;
+
 impl RoadsideStage {
     /// One mobile frame through every step.
     pub(super) fn guarantee(&mut self, b: &PointBatch) -> GuaranteeRecord {
@@ -72,9 +76,8 @@ impl RoadsideStage {
             rec.hint_position_m = Some(full(h));
         }
         let mut lap = ThreadCpu::start();
-        // Speed and turn over +-250 ms (over shorter spans RTK noise is centimetres per
-        // second); a probe without them is not deskewed, and its record says so.
-        let motion = self.nav.motion_at(stamp, 250_000_000, age);
+        // A probe without speed and turn is not deskewed, and its record says so.
+        let motion = self.nav.motion_at(stamp, MOTION_HALF_NS, age);
         rec.deskew = motion.map(|m| [m.speed_mps, m.yaw_rate]);
         let lev = level_mobile(b, &att, motion.unwrap_or_default(), s);
         rec.points.far = lev.far;

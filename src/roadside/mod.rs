@@ -260,10 +260,13 @@ impl RoadsideStage {
         let window_ns = i64::from(self.s.time_k) * self.period_ns;
         while let Some(front) = self.pending.front() {
             let end = front.stamp.t.saturating_add_ns(window_ns);
-            let complete = self.fixed.newest_stamp().is_some_and(|t| t >= end);
-            let overdue = now >= end.saturating_add_ns(3 * self.period_ns);
+            let nav_end = front.stamp.t.saturating_add_ns(frame::MOTION_HALF_NS);
+            let complete =
+                self.fixed.newest_stamp().is_some_and(|t| t >= end) && self.nav.covers(nav_end);
+            let overdue = now >= end.max(nav_end).saturating_add_ns(3 * self.period_ns);
             let building = matches!(self.base, BaseMapState::Building { .. });
-            // While the base map is built a frame waits for it, until it is overdue.
+            // While the base map is built a frame waits for it, until it is overdue; so it
+            // does for the fixed frames of its time window and for the nav around it.
             if !(overdue || (complete && !building)) {
                 break;
             }
