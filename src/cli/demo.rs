@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
 use twinfuse::config::FillChoice;
+use twinfuse::demo::roadside::run_roadside_live;
 use twinfuse::demo::{DemoOptions, run_demo};
 use twinfuse_sim::roadside::{RoadsideOptions, generate};
 use twinfuse_sim::{SimConfig, write_pcap};
@@ -33,6 +34,10 @@ pub struct DemoArgs {
     /// Seed of the scenario (with --scenario).
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// With --scenario: play it live in real time, the LiDARs over loopback UDP (Livox SDK 1
+    /// discovery and handshake), GNSS and AHRS over pseudo-terminals, into the `run` path.
+    #[arg(long, requires = "scenario")]
+    live: bool,
     /// Output folder.
     #[arg(long, default_value = "demo-out")]
     out: PathBuf,
@@ -122,8 +127,11 @@ fn cmd_demo_scenario(a: &DemoArgs, scenario: Scenario) -> Result<()> {
         seed: a.seed,
         clock_offset_ms: None,
     };
-    let facts = cmd_sim_scenario(&sim, scenario)?;
     let dir = &a.out;
+    if a.live {
+        return cmd_demo_scenario_live(&sim, scenario);
+    }
+    let facts = cmd_sim_scenario(&sim, scenario)?;
     let captures = [
         dir.join(&facts.fixed.lidar.capture),
         dir.join(&facts.probe.lidar.capture),
@@ -138,9 +146,38 @@ fn cmd_demo_scenario(a: &DemoArgs, scenario: Scenario) -> Result<()> {
         &serial,
         None,
     )?;
+    evaluate_scenario(dir)
+}
+
+/// The live form of [`cmd_demo_scenario`]: generated just ahead of the host clock, played in
+/// real time over loopback UDP and ptys into the daemon's live path, then evaluated alike.
+fn cmd_demo_scenario_live(a: &SimArgs, scenario: Scenario) -> Result<()> {
+    let opts = scenario_options(a, scenario);
+    eprintln!(
+        "twinfuse demo: roadside scenario, {} s live (Livox SDK 1 on loopback UDP, UBX and MT on ptys)",
+        opts.seconds
+    );
+    let s = run_roadside_live(&opts, &a.out)
+        .with_context(|| format!("live scenario in {}", a.out.display()))?;
+    print_facts(&s.generated.facts, a);
+    println!(
+        "generated in {:.2} s, started {:.2} s ahead of the host clock",
+        s.generation.as_secs_f64(),
+        s.lead.as_secs_f64()
+    );
+    println!("{}", live_summary(&s.live).trim_end());
+    let p = &s.played;
+    println!(
+        "devices sent: fixed AVIA {} packets, probe HORIZON {} packets; GNSS {} epochs ({} late), AHRS {} samples ({} late)",
+        p.fixed.packets, p.probe.packets, p.gnss.chunks, p.gnss.late, p.ahrs.chunks, p.ahrs.late
+    );
+    evaluate_scenario(&a.out)
+}
+
+fn evaluate_scenario(dir: &std::path::Path) -> Result<()> {
     let output = dir.join("out/roadside");
     super::evaluate::cmd_evaluate(&super::evaluate::EvaluateArgs {
-        scenario: dir.clone(),
+        scenario: dir.to_path_buf(),
         json: Some(output.join("evaluation.json")),
         output: output.clone(),
         position_tolerance_m: 0.06,
@@ -175,10 +212,20 @@ fn cmd_sim_scenario(
     a: &SimArgs,
     scenario: Scenario,
 ) -> Result<twinfuse_sim::roadside::ScenarioFacts> {
+    let opts = scenario_options(a, scenario);
+    let f = generate(&opts, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    print_facts(&f, a);
+    Ok(f)
+}
+
+fn scenario_options(a: &SimArgs, scenario: Scenario) -> RoadsideOptions {
     let mut opts = RoadsideOptions::new(a.seed, a.seconds);
     opts.feature_poor = matches!(scenario, Scenario::RoadsideFeaturePoor);
     opts.clock_offset_ns = a.clock_offset_ms.map(|ms| (ms * 1e6).round() as i64);
-    let f = generate(&opts, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    opts
+}
+
+fn print_facts(f: &twinfuse_sim::roadside::ScenarioFacts, a: &SimArgs) {
     println!(
         "{}: seed {}, {} s, mobile clock offset {:.3} ms",
         f.name,
@@ -206,5 +253,4 @@ fn cmd_sim_scenario(
         twinfuse_sim::roadside::TRUTH_FILE,
         twinfuse_sim::roadside::CONFIG_FILE
     );
-    Ok(f)
 }

@@ -2,6 +2,8 @@
 //! UDP into the daemon's ordinary live path (metadata fetched over HTTP from fake sensors),
 //! and fused 64 x 1024 frames land in a folder as PCD and PNG. Scored against the truth.
 
+pub mod roadside;
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};

@@ -10,8 +10,10 @@ pub mod facts;
 mod generate;
 mod gnss;
 mod lidar;
+pub mod live;
 pub mod scene;
 pub mod site;
+mod timeline;
 pub mod vehicle;
 
 pub use ahrs::{ATTITUDE_SIGMA_DEG, SAMPLE_PERIOD_NS as AHRS_PERIOD_NS};
@@ -21,8 +23,9 @@ pub use facts::{
     ScenarioFacts, TRUTH_FILE,
 };
 pub use generate::{
-    AHRS_LOG, FIXED_CAPTURE, GNSS_LOG, MAX_CLOCK_OFFSET_NS, PROBE_CAPTURE, RoadsideOptions,
-    generate,
+    AHRS_LOG, FIXED_CAPTURE, GNSS_LOG, Generated, MAX_CLOCK_OFFSET_NS, PROBE_CAPTURE,
+    RoadsideOptions, generate, generate_timed,
 };
 pub use gnss::{EPOCH_PERIOD_NS as GNSS_PERIOD_NS, H_SIGMA_M, V_SIGMA_M};
 pub use lidar::RANGE_SIGMA_M;
+pub use timeline::SerialTimeline;
