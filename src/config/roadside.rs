@@ -71,6 +71,11 @@ pub struct GicpConfig {
     /// `mobile_clock_sigma_ms` along the track.
     #[serde(default = "default_max_shift")]
     pub max_shift_m: f64,
+    /// Add points to the base map's target on the planes between neighbours where it is
+    /// sampled sparser than `voxel_m` (docs/ROADSIDE.md, step 6). On by default: on the
+    /// scenario it gave more guarantees at every voxel size and no false one.
+    #[serde(default = "default_true")]
+    pub interpolate_target: bool,
 }
 
 impl Default for GicpConfig {
@@ -84,6 +89,7 @@ impl Default for GicpConfig {
             min_relative_eigenvalue: default_eig(),
             coverage_m: default_coverage(),
             max_shift_m: default_max_shift(),
+            interpolate_target: true,
         }
     }
 }
@@ -93,6 +99,9 @@ fn default_gicp_voxel() -> f32 {
     // points and the registration leans on floor and walls alone (tilting by tenths of a
     // degree on the scenario); 0.1 m keeps their shape.
     0.1
+}
+fn default_true() -> bool {
+    true
 }
 fn default_gicp_k() -> usize {
     20

@@ -11,6 +11,7 @@ mod cpu;
 mod frame;
 pub mod identify;
 pub mod integrate;
+mod interpolate;
 pub mod preprocess;
 mod reasons;
 pub mod record;

@@ -115,7 +115,16 @@ impl BaseMapState {
     }
 
     pub fn from_map(map: BaseMap, s: &StageSettings) -> Self {
-        match GicpCloud::new(map.cloud().points(), &s.target_prep) {
+        // Interpolated where the fixed scanner sampled it sparser than the probe's leaf.
+        let mut points = map.cloud().points().to_vec();
+        if s.interpolate_target {
+            points.extend(super::interpolate::interpolate(
+                map.cloud(),
+                s.source_prep.voxel,
+            ));
+        }
+        let target = GicpCloud::new(&points, &s.target_prep);
+        match target {
             Ok(target) => {
                 // 1 m cells, filled 5 cells into what the map never saw: a 1.6 m body seen
                 // from a 4 m mast shadows floor up to a few metres behind it.

@@ -120,6 +120,8 @@ pub struct StageSettings {
     pub gicp: Gicp,
     pub source_prep: GicpPrep,
     pub target_prep: GicpPrep,
+    /// Interpolate the target to the source's leaf where it is sparser.
+    pub interpolate_target: bool,
     pub time: TimeSettings,
     pub time_k: u32,
     pub time_sigma_floor_ns: f64,
@@ -245,6 +247,7 @@ impl StageSettings {
             },
             // The base map is voxelised already.
             target_prep: GicpPrep { voxel: 0.0, k: g.k },
+            interpolate_target: g.interpolate_target,
             time,
             time_k: cfg.time_k_for(period_ns),
             time_sigma_floor_ns: cfg.time_sigma_floor_ms * 1e6,
