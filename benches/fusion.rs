@@ -18,17 +18,24 @@ use twinfuse::time::{ClockSource, Stamp, Timestamp};
 const P: i64 = 50_000_000;
 
 fn setup() -> (OrganizedMerger, SyncedSet) {
+    setup_beams(32)
+}
+
+fn setup_beams(beams: usize) -> (OrganizedMerger, SyncedSet) {
     // Walls tall enough that every beam hits something: the no-return share is the holes.
     let scene = Scene {
         wall_height_m: 15.0,
         ..Scene::street()
     };
-    let sensors = dual_os1_32(0.3);
+    let mut sensors = dual_os1_32(0.3).to_vec();
+    for s in &mut sensors {
+        s.beam_altitude_deg.truncate(beams);
+    }
     let scans: Vec<_> = sensors
         .iter()
         .enumerate()
         .map(|(i, s)| {
-            let holes = HolePattern::realistic(i as u64 + 11).mask(32, 1024);
+            let holes = HolePattern::realistic(i as u64 + 11).mask(beams, 1024);
             let t = Timestamp::from_ns(i as i64 * 3_000_000);
             let stamp = Stamp::new(t, 1_000, ClockSource::Ptp);
             Some(scene.render(s, 1, stamp, P, Some(&holes)))
@@ -40,7 +47,7 @@ fn setup() -> (OrganizedMerger, SyncedSet) {
         reference: Timestamp::from_ns(0),
         scans,
     };
-    let merger = OrganizedMerger::new(sensors.to_vec()).expect("valid rig");
+    let merger = OrganizedMerger::new(sensors).expect("valid rig");
     (merger, set)
 }
 
@@ -73,6 +80,32 @@ fn wall(c: &mut Criterion) {
 
 fn cpu(c: &mut Criterion<ThreadCpuTime>) {
     bench_fusion(c, "fusion_64x1024_cpu");
+}
+
+fn small(c: &mut Criterion<ThreadCpuTime>) {
+    let (merger, set) = setup_beams(4);
+    let mut out = merger.new_frame();
+    let mut g = c.benchmark_group("fusion_8x1024_cpu");
+    g.bench_function("merge", |b| {
+        b.iter(|| merger.merge_into(black_box(&set), &mut out).expect("merge"))
+    });
+    for (name, method) in [
+        ("merge_paper_fill", FillMethod::Paper),
+        ("merge_edge_aware_fill", FillMethod::EdgeAware),
+    ] {
+        let fill = FillConfig {
+            method,
+            ..FillConfig::default()
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                merger
+                    .merge_fill_into(black_box(&set), &fill, &mut out)
+                    .expect("merge + fill")
+            })
+        });
+    }
+    g.finish();
 }
 
 fn bench_fusion<M: Measurement>(c: &mut Criterion<M>, group: &str) {
@@ -132,6 +165,6 @@ criterion_group!(wall_time, wall);
 criterion_group! {
     name = cpu_time;
     config = Criterion::default().with_measurement(ThreadCpuTime);
-    targets = cpu
+    targets = cpu, small
 }
 criterion_main!(wall_time, cpu_time);

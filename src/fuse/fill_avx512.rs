@@ -17,7 +17,7 @@ use super::frame::{FusedFrame, NO_SOURCE, mask};
 const LANES: usize = 16;
 
 /// `1 / n` for n neighbours, as the scalar fill's `INV` (lane n of a permute table).
-const INV: [f32; 16] = [
+pub(super) const INV: [f32; 16] = [
     0.0,
     1.0,
     0.5,
@@ -38,7 +38,7 @@ const INV: [f32; 16] = [
 /// `1 / n` rounded up, in f64: for a sum `t < 2^34` of four u32 times, `trunc(t * R[n])`
 /// is `t / n` exactly. (For n = 3 the product lies within 2^-19 above `t / 3`, whose
 /// fractional part is 0, 1/3 or 2/3; rounding to nearest cannot pass an integer.)
-const RINV_F64: [f64; 8] = [
+pub(super) const RINV_F64: [f64; 8] = [
     0.0,
     1.0,
     0.5,
@@ -301,14 +301,14 @@ unsafe fn fill_channels(f_p: &[*mut f32; 7], plans: &[Plan], invs: &[__m512], wi
 
 /// The edge-aware range agreement `|a - b| <= max(abs, rel * min(a, b))` on 16 lanes,
 /// with `f32::max`'s NaN rule (a NaN side yields the other).
-struct Agree {
+pub(super) struct Agree {
     abs: __m512,
     rel: __m512,
 }
 
 impl Agree {
     #[inline(always)]
-    fn new(abs: f32, rel: f32) -> Self {
+    pub(super) fn new(abs: f32, rel: f32) -> Self {
         // `vmaxps(x, abs)` returns `abs` when either is NaN: right for a NaN `x`; a NaN
         // `abs` must yield `x`, which -inf does (and NaN vs NaN compares false either way).
         let abs = if abs.is_nan() { f32::NEG_INFINITY } else { abs };
@@ -322,7 +322,7 @@ impl Agree {
     }
 
     #[inline(always)]
-    fn mask(&self, a: __m512, b: __m512) -> u16 {
+    pub(super) fn mask(&self, a: __m512, b: __m512) -> u16 {
         // SAFETY: as in `new`.
         unsafe {
             let tol = _mm512_max_ps(_mm512_mul_ps(self.rel, _mm512_min_ps(a, b)), self.abs);
