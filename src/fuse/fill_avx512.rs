@@ -9,6 +9,7 @@
 #![cfg(target_arch = "x86_64")]
 
 use core::arch::x86_64::*;
+use std::mem::MaybeUninit;
 use std::ops::Range;
 
 use super::fill::{Channels, FillError, FillStats, Rule, check_shape, fill_pixel};
@@ -17,7 +18,7 @@ use super::frame::{FusedFrame, NO_SOURCE, mask};
 const LANES: usize = 16;
 
 /// `1 / n` for n neighbours, as the scalar fill's `INV` (lane n of a permute table).
-pub(super) const INV: [f32; 16] = [
+const INV: [f32; 16] = [
     0.0,
     1.0,
     0.5,
@@ -38,7 +39,7 @@ pub(super) const INV: [f32; 16] = [
 /// `1 / n` rounded up, in f64: for a sum `t < 2^34` of four u32 times, `trunc(t * R[n])`
 /// is `t / n` exactly. (For n = 3 the product lies within 2^-19 above `t / 3`, whose
 /// fractional part is 0, 1/3 or 2/3; rounding to nearest cannot pass an integer.)
-pub(super) const RINV_F64: [f64; 8] = [
+const RINV_F64: [f64; 8] = [
     0.0,
     1.0,
     0.5,
@@ -122,6 +123,9 @@ unsafe fn fill_inner_columns(
     let no_source8 = _mm_set1_epi8(NO_SOURCE as i8);
     let filled8 = _mm_set1_epi8(mask::FILLED as i8);
     let one32 = _mm512_set1_epi32(1);
+    let high2 = _mm512_set1_epi32(0xC000_0000_u32 as i32);
+    // SAFETY: RINV_F64 has 8 f64.
+    let rinv = unsafe { _mm512_loadu_pd(RINV_F64.as_ptr()) };
     // SAFETY (for the whole loop): every load and store below is masked to lanes of columns
     // 1..w-1 of this row (`inner`), so lane pointers at -1, +1 (same row), -w (only if a row
     // above exists) and +w (only if a row below exists) are inside the `h * w` arrays;
@@ -131,8 +135,9 @@ unsafe fn fill_inner_columns(
     // the neighbouring chunks' masked stores, which the CPU cannot forward to a load, so in
     // column order a chunk's loads would wait for the previous chunk's stores to reach the
     // cache (perf put a quarter of the fill's samples on the first such load).
-    let mut plans = [Plan::default(); BATCH];
-    let mut invs = [_mm512_setzero_ps(); BATCH];
+    // Not zeroed: 6.6 KB of stores per row otherwise (a tenth of what the fill stores).
+    let mut plans = [const { MaybeUninit::<Plan>::uninit() }; BATCH];
+    let mut invs = [const { MaybeUninit::<__m512>::uninit() }; BATCH];
     let mut planned = 0;
     let chunks = w.div_ceil(LANES);
     for k in (0..chunks).step_by(2).chain((1..chunks).step_by(2)) {
@@ -214,63 +219,78 @@ unsafe fn fill_inner_columns(
             ),
         );
         let inv = _mm512_permutexvar_ps(count, unsafe { _mm512_loadu_ps(INV.as_ptr()) });
-        // Times: the sum of four u32 needs 34 bits, exact in f64.
+        // Times: `trunc(sum * RINV_F64[n])` with the sum exact in f64 is the integer mean.
+        // The sum of four u32 needs 34 bits; where all four are below 2^30 it is summed in
+        // u32 (the same value, a third of the instructions), else in f64.
         let ldt = |k: u16, d: isize| unsafe {
             _mm512_maskz_loadu_epi32(k, t_p.wrapping_add(i0).wrapping_offset(d).cast())
         };
         let (tl, tr, tu, td) = (ldt(cl, -1), ldt(cr, 1), ldt(cu, -wi), ldt(cd, wi));
-        let rinv = unsafe { _mm512_loadu_pd(RINV_F64.as_ptr()) };
-        let half = |lo_half: bool| {
-            let pick = |v: __m512i| {
-                let v256 = if lo_half {
-                    _mm512_castsi512_si256(v)
-                } else {
-                    _mm512_extracti64x4_epi64::<1>(v)
-                };
-                _mm512_cvtepu32_pd(v256)
+        let lo = |v: __m512i| _mm512_castsi512_si256(v);
+        let hi = |v: __m512i| _mm512_extracti64x4_epi64::<1>(v);
+        let reciprocal = |n: __m256i| _mm512_permutexvar_pd(_mm512_cvtepu32_epi64(n), rinv);
+        let any = _mm512_or_si512(_mm512_or_si512(tl, tr), _mm512_or_si512(tu, td));
+        let t = if _mm512_test_epi32_mask(any, high2) == 0 {
+            let sum = _mm512_add_epi32(_mm512_add_epi32(tl, tr), _mm512_add_epi32(tu, td));
+            let mean = |half: fn(__m512i) -> __m256i| {
+                let s = _mm512_cvtepu32_pd(half(sum));
+                _mm512_cvttpd_epu32(_mm512_mul_pd(s, reciprocal(half(count))))
             };
-            let sum = _mm512_add_pd(
-                _mm512_add_pd(pick(tl), pick(tr)),
-                _mm512_add_pd(pick(tu), pick(td)),
-            );
-            let n = if lo_half {
-                _mm512_castsi512_si256(count)
-            } else {
-                _mm512_extracti64x4_epi64::<1>(count)
+            _mm512_inserti64x4::<1>(_mm512_castsi256_si512(mean(lo)), mean(hi))
+        } else {
+            let mean = |half: fn(__m512i) -> __m256i| {
+                let f = |v: __m512i| _mm512_cvtepu32_pd(half(v));
+                let s = _mm512_add_pd(_mm512_add_pd(f(tl), f(tr)), _mm512_add_pd(f(tu), f(td)));
+                _mm512_cvttpd_epu32(_mm512_mul_pd(s, reciprocal(half(count))))
             };
-            let r = _mm512_permutexvar_pd(_mm512_cvtepu32_epi64(n), rinv);
-            _mm512_cvttpd_epu32(_mm512_mul_pd(sum, r))
+            _mm512_inserti64x4::<1>(_mm512_castsi256_si512(mean(lo)), mean(hi))
         };
-        let t = _mm512_inserti64x4::<1>(_mm512_castsi256_si512(half(true)), half(false));
         unsafe {
             _mm512_mask_storeu_epi32(t_p.add(i0).cast(), fill, t);
             _mm_mask_storeu_epi8(mask_p.add(i0).cast(), fill, filled8);
         }
-        plans[planned] = Plan {
+        plans[planned].write(Plan {
             i0,
             cl,
             cr,
             cu,
             cd,
             fill,
-        };
-        invs[planned] = inv;
+        });
+        invs[planned].write(inv);
         planned += 1;
         if planned == BATCH {
             // SAFETY: as for the loop; the plans hold that loop's masks.
-            unsafe { fill_channels(&f_p, &plans[..planned], &invs[..planned], wi) };
+            unsafe { fill_channels(&f_p, written(&plans, planned), written(&invs, planned), wi) };
             planned = 0;
         }
     }
     // SAFETY: as above.
-    unsafe { fill_channels(&f_p, &plans[..planned], &invs[..planned], w as isize) };
+    unsafe {
+        fill_channels(
+            &f_p,
+            written(&plans, planned),
+            written(&invs, planned),
+            w as isize,
+        );
+    }
+}
+
+/// The first `n` entries of `a`.
+///
+/// # Safety
+/// They must have been written.
+#[inline(always)]
+unsafe fn written<T>(a: &[MaybeUninit<T>], n: usize) -> &[T] {
+    // SAFETY: as the function's; `MaybeUninit<T>` has `T`'s layout.
+    unsafe { std::slice::from_raw_parts(a.as_ptr().cast::<T>(), n.min(a.len())) }
 }
 
 /// Chunks planned per batch of channel passes.
 const BATCH: usize = 64;
 
 /// One chunk's neighbour choice: first pixel, neighbours used per lane, lanes filled.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy)]
 struct Plan {
     i0: usize,
     cl: u16,
@@ -301,14 +321,14 @@ unsafe fn fill_channels(f_p: &[*mut f32; 7], plans: &[Plan], invs: &[__m512], wi
 
 /// The edge-aware range agreement `|a - b| <= max(abs, rel * min(a, b))` on 16 lanes,
 /// with `f32::max`'s NaN rule (a NaN side yields the other).
-pub(super) struct Agree {
+struct Agree {
     abs: __m512,
     rel: __m512,
 }
 
 impl Agree {
     #[inline(always)]
-    pub(super) fn new(abs: f32, rel: f32) -> Self {
+    fn new(abs: f32, rel: f32) -> Self {
         // `vmaxps(x, abs)` returns `abs` when either is NaN: right for a NaN `x`; a NaN
         // `abs` must yield `x`, which -inf does (and NaN vs NaN compares false either way).
         let abs = if abs.is_nan() { f32::NEG_INFINITY } else { abs };
@@ -322,7 +342,7 @@ impl Agree {
     }
 
     #[inline(always)]
-    pub(super) fn mask(&self, a: __m512, b: __m512) -> u16 {
+    fn mask(&self, a: __m512, b: __m512) -> u16 {
         // SAFETY: as in `new`.
         unsafe {
             let tol = _mm512_max_ps(_mm512_mul_ps(self.rel, _mm512_min_ps(a, b)), self.abs);
@@ -330,6 +350,10 @@ impl Agree {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "fill_avx512_tests.rs"]
+mod random_tests;
 
 #[cfg(test)]
 mod tests {

@@ -132,7 +132,7 @@ impl OrganizedMerger {
     ) -> Result<(), FillError> {
         // SAFETY: this function only runs on CPUs with these features (`Isa::detect`).
         let fill_rows = |f: &mut FusedFrame, rows, rule, stats: &mut FillStats| unsafe {
-            crate::fuse::fill_dense::fill_rows_dense(f, rows, rule, stats)
+            crate::fuse::fill_avx512::fill_rows_avx512(f, rows, rule, stats)
         };
         self.filled_rows(set, reference, out, rule, stats, fill_rows)
     }

@@ -4,7 +4,6 @@
 
 pub mod fill;
 mod fill_avx512;
-mod fill_dense;
 pub mod frame;
 pub mod merge;
 pub mod sync;

@@ -1,7 +1,7 @@
-//! The dense AVX-512 row fill against the scalar reference `fill::fill_rows` on random
-//! frames: every mask value, missing rows and stray NO_SOURCE pixels, -0.0 and NaN in the
-//! channels, times near u32::MAX; whole frames and one row at a time; widths it takes and
-//! widths it hands to the masked version.
+//! The AVX-512 row fill against the scalar reference `fill::fill_rows` on random frames:
+//! every mask value, missing rows and stray NO_SOURCE pixels, -0.0 and NaN in the channels,
+//! times small, on both sides of 2^30 (where the sum leaves u32) and near u32::MAX; whole
+//! frames and one row at a time; shapes from 1 x 1 to 64 x 1024.
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -55,10 +55,14 @@ fn random_frame(h: usize, w: usize, holes: f64, rng: &mut StdRng) -> FusedFrame 
         } else {
             value(rng)
         };
-        f.t_rel_ns[i] = if rng.random_bool(0.2) {
-            u32::MAX - rng.random_range(0..1000)
-        } else {
-            rng.random()
+        // One regime per block of 3 rows x 37 columns, so that a pixel's four neighbours
+        // mostly share it: whole chunks take the u32 sum, others the f64 one, and sums of
+        // four times near 2^30 fall on both sides of 2^32.
+        f.t_rel_ns[i] = match ((i / w) / 3 + (i % w) / 37) % 4 {
+            0 => rng.random_range(0..50_000_000),
+            1 => (1 << 30) - 4 + rng.random_range(0..8),
+            2 => u32::MAX - rng.random_range(0..1000),
+            _ => rng.random(),
         };
     }
     f
@@ -98,7 +102,7 @@ fn rules() -> [Rule; 3] {
     ]
 }
 
-fn assert_dense_matches_scalar(h: usize, w: usize, holes: f64, seed: u64) {
+fn assert_matches_scalar(h: usize, w: usize, holes: f64, seed: u64) {
     let mut rng = StdRng::seed_from_u64(seed);
     let frame = random_frame(h, w, holes, &mut rng);
     for rule in rules() {
@@ -110,12 +114,12 @@ fn assert_dense_matches_scalar(h: usize, w: usize, holes: f64, seed: u64) {
         let mut whole = frame.clone();
         let mut whole_stats = FillStats::default();
         // SAFETY: checked by the caller.
-        unsafe { fill_rows_dense(&mut whole, 0..h, rule, &mut whole_stats) }.unwrap();
+        unsafe { fill_rows_avx512(&mut whole, 0..h, rule, &mut whole_stats) }.unwrap();
         let mut by_row = frame.clone();
         let mut row_stats = FillStats::default();
         for row in (0..h).rev() {
             // SAFETY: as above.
-            unsafe { fill_rows_dense(&mut by_row, row..row + 1, rule, &mut row_stats) }.unwrap();
+            unsafe { fill_rows_avx512(&mut by_row, row..row + 1, rule, &mut row_stats) }.unwrap();
         }
         let what = format!("{h} x {w}, holes {holes}, seed {seed}, {rule:?}");
         assert!(bits(&whole) == bits(&want), "{what}: pixels differ");
@@ -132,53 +136,35 @@ fn assert_dense_matches_scalar(h: usize, w: usize, holes: f64, seed: u64) {
 }
 
 #[test]
-fn dense_fill_equals_scalar_fill_at_every_width_it_takes() {
+fn avx512_fill_equals_scalar_fill() {
     if !has_avx512() {
-        eprintln!("no AVX-512 on this CPU: dense fill not tested");
+        eprintln!("no AVX-512 on this CPU: AVX-512 fill not tested");
         return;
     }
-    // One chunk (left and right neighbours wrap into the chunk itself), partial 64-column
-    // words, one and two rows (first = last row), up to the widest row it takes.
+    // One column (left = right = the pixel itself), one row (first = last row), partial
+    // chunks, the wrap columns, the full frame.
     let shapes = [
+        (1, 1),
+        (2, 1),
         (1, 16),
-        (2, 16),
-        (3, 32),
+        (3, 2),
+        (3, 17),
         (5, 48),
-        (4, 64),
-        (7, 80),
-        (3, 112),
-        (6, 128),
+        (4, 100),
+        (7, 1000),
         (64, 1024),
-        (2, 2048),
-        (3, MAX_WIDTH),
     ];
     for (k, &(h, w)) in shapes.iter().enumerate() {
-        assert!(dense_width(w));
         for (j, holes) in [0.1, 0.5, 0.9].into_iter().enumerate() {
-            assert_dense_matches_scalar(h, w, holes, 100 * k as u64 + j as u64);
+            assert_matches_scalar(h, w, holes, 100 * k as u64 + j as u64);
         }
-    }
-}
-
-#[test]
-fn widths_the_dense_fill_does_not_take_go_to_the_masked_fill() {
-    if !has_avx512() {
-        eprintln!("no AVX-512 on this CPU: dense fill not tested");
-        return;
-    }
-    for (k, (h, w)) in [(1, 1), (3, 7), (4, 17), (5, 1000), (2, MAX_WIDTH + 16)]
-        .into_iter()
-        .enumerate()
-    {
-        assert!(!dense_width(w));
-        assert_dense_matches_scalar(h, w, 0.3, 7 + k as u64);
     }
 }
 
 #[test]
 fn all_measured_or_all_empty_rows_fill_nothing_or_everything_possible() {
     if !has_avx512() {
-        eprintln!("no AVX-512 on this CPU: dense fill not tested");
+        eprintln!("no AVX-512 on this CPU: AVX-512 fill not tested");
         return;
     }
     let stamp = Stamp::new(Timestamp::from_ns(0), 0, ClockSource::Ptp);
@@ -191,7 +177,7 @@ fn all_measured_or_all_empty_rows_fill_nothing_or_everything_possible() {
     let before = bits(&full);
     let mut stats = FillStats::default();
     // SAFETY: checked above.
-    unsafe { fill_rows_dense(&mut full, 0..3, Rule::Paper, &mut stats) }.unwrap();
+    unsafe { fill_rows_avx512(&mut full, 0..3, Rule::Paper, &mut stats) }.unwrap();
     assert_eq!(stats, FillStats::default());
     assert!(bits(&full) == before);
     // Middle row empty: every pixel takes the mean of the rows above and below.
@@ -200,7 +186,7 @@ fn all_measured_or_all_empty_rows_fill_nothing_or_everything_possible() {
     full.t_rel_ns[..32].fill(u32::MAX);
     full.t_rel_ns[64..].fill(u32::MAX - 1);
     // SAFETY: checked above.
-    unsafe { fill_rows_dense(&mut full, 1..2, Rule::Paper, &mut stats) }.unwrap();
+    unsafe { fill_rows_avx512(&mut full, 1..2, Rule::Paper, &mut stats) }.unwrap();
     assert_eq!((stats.candidates, stats.filled), (32, 32));
     assert!(full.mask[32..64].iter().all(|&m| m == mask::FILLED));
     assert!(full.range_m[32..64].iter().all(|&r| r == 2.0));
