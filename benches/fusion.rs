@@ -3,6 +3,8 @@
 //! fill, beside a memcpy of all the fused frame's channels; in wall time and thread CPU time.
 //! `merge_*_fill` is the one pass the processing loop runs (`merge_fill_into`);
 //! `merge_then_*_fill` the two calls one after the other, for comparison.
+//! `fusion_8x1024_cpu`: the same rig cut to 4 beams per sensor (a 278 KB frame, inside L2),
+//! to see the fill's own cost apart from the frame's memory traffic.
 
 use std::hint::black_box;
 
