@@ -3,6 +3,10 @@
 //! as `map` alone and as the per-packet `observe` + `map`; the baseline is the same work
 //! without a model: reading the same i64s and building a `Stamp` with a fixed offset.
 
+// The daemon's allocator, so the figures are the daemon's (src/alloc.rs).
+#[global_allocator]
+static ALLOCATOR: twinfuse::alloc::LineAligned = twinfuse::alloc::LineAligned;
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -6,6 +6,10 @@
 //! `fusion_8x1024_cpu`: the same rig cut to 4 beams per sensor (a 278 KB frame, inside L2),
 //! to see the fill's own cost apart from the frame's memory traffic.
 
+// The daemon's allocator, so the figures are the daemon's (src/alloc.rs).
+#[global_allocator]
+static ALLOCATOR: twinfuse::alloc::LineAligned = twinfuse::alloc::LineAligned;
+
 use std::hint::black_box;
 
 use criterion::measurement::Measurement;

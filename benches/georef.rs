@@ -6,6 +6,10 @@
 //!
 //! Run: `cargo bench --bench georef -- --warm-up-time 1 --measurement-time 3`
 
+// The daemon's allocator, so the figures are the daemon's (src/alloc.rs).
+#[global_allocator]
+static ALLOCATOR: twinfuse::alloc::LineAligned = twinfuse::alloc::LineAligned;
+
 use std::hint::black_box;
 
 use criterion::measurement::Measurement;

@@ -8,6 +8,10 @@
 //! Data: $TWINFUSE_SHARED_DATA/ouster (default ../shared/data relative to the repo); if the
 //! capture is absent, prints a message and benchmarks nothing.
 
+// The daemon's allocator, so the figures are the daemon's (src/alloc.rs).
+#[global_allocator]
+static ALLOCATOR: twinfuse::alloc::LineAligned = twinfuse::alloc::LineAligned;
+
 use std::hint::black_box;
 use std::path::PathBuf;
 

@@ -3,6 +3,10 @@
 //! Livox), beside a memcpy of the same points; in wall time (what the loop waits for: the
 //! heavy steps run on rayon's pool, on both cores) and in the process's CPU time.
 
+// The daemon's allocator, so the figures are the daemon's (src/alloc.rs).
+#[global_allocator]
+static ALLOCATOR: twinfuse::alloc::LineAligned = twinfuse::alloc::LineAligned;
+
 use std::hint::black_box;
 
 use criterion::measurement::Measurement;

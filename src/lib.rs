@@ -5,6 +5,7 @@
 //! decoders) -> `time` (common timebase) -> bounded queues -> `fuse` (one fixed-rate
 //! processing thread) -> `sink` (files), each sink behind its own queue.
 
+pub mod alloc;
 pub mod batch;
 pub mod config;
 pub mod demo;

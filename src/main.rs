@@ -4,6 +4,9 @@
 
 mod cli;
 
+#[global_allocator]
+static ALLOCATOR: twinfuse::alloc::LineAligned = twinfuse::alloc::LineAligned;
+
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
