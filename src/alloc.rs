@@ -74,7 +74,7 @@ mod tests {
             let small = Layout::from_size_align(100, 4).unwrap();
             let large = Layout::from_size_align(1 << 18, 4).unwrap();
             let p = a.alloc(large);
-            assert!(!p.is_null() && p as usize % LINE == 0);
+            assert!(!p.is_null() && (p as usize).is_multiple_of(LINE));
             for i in 0..64 {
                 *p.add(i) = i as u8;
             }
@@ -84,11 +84,11 @@ mod tests {
             assert!((0..64).all(|i| *q.add(i) == i as u8));
             // ... and growing it back moves it to a line again.
             let r = a.realloc(q, small, 1 << 20);
-            assert!(!r.is_null() && r as usize % LINE == 0);
+            assert!(!r.is_null() && (r as usize).is_multiple_of(LINE));
             assert!((0..64).all(|i| *r.add(i) == i as u8));
             a.dealloc(r, Layout::from_size_align(1 << 20, 4).unwrap());
             let z = a.alloc_zeroed(large);
-            assert!(z as usize % LINE == 0 && *z.add(1000) == 0);
+            assert!((z as usize).is_multiple_of(LINE) && *z.add(1000) == 0);
             a.dealloc(z, large);
         }
     }
