@@ -7,6 +7,7 @@ use std::num::NonZero;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use rayon::prelude::*;
 
+use crate::cellgrid::CellGrid;
 use crate::cloud::{IndexedCloud, Point};
 
 /// Eigenvalue given to the normal direction (the in-plane ones are 1); small_gicp's value.
@@ -52,29 +53,30 @@ pub fn local_shape(
     if scratch.len() < k.get() && hint_radius.is_finite() {
         cloud.knn_into(q, k, scratch);
     }
-    if scratch.len() < 3 {
+    shape_of(cloud.points(), q, scratch)
+}
+
+/// Shape of `neighbours` (indices into `points`, with any second field) around `q`; `None`
+/// with fewer than 3.
+pub fn shape_of(points: &[Point], q: &Point, neighbours: &[(u32, f32)]) -> Option<LocalShape> {
+    if neighbours.len() < 3 {
         return None;
     }
     // Relative to the query point: f32 coordinates far from the origin keep their precision.
     let o = Vector3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
     let mut sum = Vector3::zeros();
     let mut outer = Matrix3::zeros();
-    for &(j, _) in scratch.iter() {
-        let p = cloud.points().get(j as usize)?;
+    for &(j, _) in neighbours {
+        let p = points.get(j as usize)?;
         let d = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) - o;
         sum += d;
         outer += d * d.transpose();
     }
-    let n = scratch.len() as f64;
+    let n = neighbours.len() as f64;
     let mean = sum / n;
     let covariance = (outer - mean * mean.transpose() * n) / n;
-    let eig = SymmetricEigen::new(covariance);
-    // Sort the axes by eigenvalue, ascending.
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-    let eigenvalues = order.map(|i| eig.eigenvalues[i].max(0.0));
-    let eigenvectors =
-        Matrix3::from_columns(&order.map(|i| eig.eigenvectors.column(i).into_owned()));
+    let (eigenvalues, eigenvectors) = symmetric_eigen(&covariance);
+    let eigenvalues = eigenvalues.map(|l| l.max(0.0));
     let l1 = eigenvalues[2];
     let planarity = if l1 > 0.0 {
         (eigenvalues[1] - eigenvalues[0]) / l1
@@ -90,22 +92,39 @@ pub fn local_shape(
     })
 }
 
-/// Plane-regularised covariances of every point of `cloud` from its `k` neighbours; a
-/// point with fewer than 3 neighbours gets the identity (point-to-point). `hint_radius` as
-/// in [`local_shape`].
+/// Eigenvalues (ascending) and unit eigenvectors (columns, in that order) of a symmetric
+/// 3x3 matrix.
+fn symmetric_eigen(a: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
+    let eig = SymmetricEigen::new(*a);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    (
+        order.map(|i| eig.eigenvalues[i]),
+        Matrix3::from_columns(&order.map(|i| eig.eigenvectors.column(i).into_owned())),
+    )
+}
+
+/// Plane-regularised covariances of every point of `grid` from its `k` neighbours; a
+/// point with fewer than 3 neighbours gets the identity (point-to-point). The neighbours
+/// are sought in `grid` within `hint_radius` and, when fewer than k are there, in `cloud`
+/// (the same points, in the same order) without bound: the k nearest for any hint.
 pub fn plane_covariances(
+    grid: &CellGrid,
     cloud: &IndexedCloud,
     k: NonZero<usize>,
     hint_radius: f32,
 ) -> Vec<Matrix3<f64>> {
     // Each point on its own: the result is the same on any number of threads.
-    cloud
-        .points()
+    grid.points()
         .par_iter()
         .map_init(
-            || Vec::with_capacity(k.get()),
+            || Vec::with_capacity(4 * k.get()),
             |scratch, p| {
-                local_shape(cloud, p, k, hint_radius, scratch)
+                grid.knn_within_into(p, hint_radius, k.get(), scratch);
+                if scratch.len() < k.get() {
+                    cloud.knn_into(p, k, scratch);
+                }
+                shape_of(grid.points(), p, scratch)
                     .map_or_else(Matrix3::identity, |s| s.regularised())
             },
         )
@@ -137,8 +156,14 @@ mod tests {
         assert!(shape.normal.dot(&n).abs() > 0.9999);
         assert!(shape.planarity > 0.2, "{}", shape.planarity);
         assert!(shape.eigenvalues[0] < 1e-10);
-        let covs = plane_covariances(&cloud, k, 1.0);
-        let c = covs[210];
+        let grid = CellGrid::new(cloud.points().to_vec(), 0.2).unwrap();
+        let covs = plane_covariances(&grid, &IndexedCloud::new(grid.points().to_vec()), k, 1.0);
+        let i = grid
+            .points()
+            .iter()
+            .position(|p| *p == cloud.points()[210])
+            .unwrap();
+        let c = covs[i];
         assert!(((n.transpose() * c * n)[0] - PLANE_EPSILON).abs() < 1e-6);
         assert!(((u.transpose() * c * u)[0] - 1.0).abs() < 1e-6);
         assert!(((v.transpose() * c * v)[0] - 1.0).abs() < 1e-6);
@@ -153,6 +178,10 @@ mod tests {
         assert!(shape.planarity < 1e-9);
         let two = IndexedCloud::new(vec![[0.0; 3], [1.0, 0.0, 0.0]]);
         assert!(local_shape(&two, &[0.0; 3], k, 1.0, &mut s).is_none());
-        assert_eq!(plane_covariances(&two, k, 1.0)[0], Matrix3::identity());
+        let grid = CellGrid::new(two.points().to_vec(), 0.5).unwrap();
+        assert_eq!(
+            plane_covariances(&grid, &two, k, 1.0)[0],
+            Matrix3::identity()
+        );
     }
 }

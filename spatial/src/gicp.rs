@@ -9,7 +9,8 @@ use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
 use thiserror::Error;
 
-use crate::cloud::{IndexedCloud, Point};
+use crate::cellgrid::CellGrid;
+use crate::cloud::{IndexedCloud, Point, bounds};
 use crate::covariance::plane_covariances;
 pub use crate::degeneracy::{Degeneracy, Direction};
 use crate::degeneracy::{analyse_holding, pin_axis};
@@ -39,6 +40,7 @@ pub enum GicpError {
 /// A downsampled, indexed cloud with plane-regularised covariances: source or target.
 pub struct GicpCloud {
     cloud: IndexedCloud,
+    grid: CellGrid,
     covs: Vec<Matrix3<f64>>,
 }
 
@@ -56,22 +58,32 @@ impl GicpCloud {
             grid.downsample(points, &mut out);
             out
         };
-        let cloud = IndexedCloud::new(pts);
-        if cloud.len() < k.get() {
+        let provisional = if prep.voxel > 0.0 {
+            prep.voxel
+        } else {
+            typical_spacing(&pts)
+        };
+        let coarse = CellGrid::new(pts, provisional).ok_or(GicpError::TooFewPoints {
+            points: 0,
+            needed: k.get(),
+        })?;
+        if coarse.points().len() < k.get() {
             return Err(GicpError::TooFewPoints {
-                points: cloud.len(),
+                points: coarse.points().len(),
                 needed: k.get(),
             });
         }
-        // Eight leaves: k = 20 neighbours fit in it on a surface sampled sparser than one
-        // point per leaf (the street pair keeps 80 % of its points at 0.25 m).
-        let hint = if prep.voxel > 0.0 {
-            8.0 * prep.voxel
+        let cell = CELL_PER_KTH_DISTANCE * kth_distance(&coarse, k.get(), 64.0 * provisional);
+        let grid = if cell > 0.0 && (cell / coarse.cell() - 1.0).abs() > 0.25 {
+            CellGrid::new(coarse.points().to_vec(), cell).unwrap_or(coarse)
         } else {
-            f32::INFINITY
+            coarse
         };
-        let covs = plane_covariances(&cloud, k, hint);
-        Ok(Self { cloud, covs })
+        // The KD-tree over the same points in the same (cell) order, for callers and for a
+        // point without k neighbours within the grid's search radius.
+        let cloud = IndexedCloud::new(grid.points().to_vec());
+        let covs = plane_covariances(&grid, &cloud, k, GRID_SEARCH_CELLS * grid.cell());
+        Ok(Self { cloud, grid, covs })
     }
 
     /// The prepared points and their KD-tree.
@@ -83,6 +95,48 @@ impl GicpCloud {
     pub fn covariances(&self) -> &[Matrix3<f64>] {
         &self.covs
     }
+}
+
+/// Grid cell edge per median k-th neighbour distance: the 3 x 3 x 3 cells around a point
+/// then usually hold its k neighbours (set on the street pair, `benches/gicp.rs`).
+const CELL_PER_KTH_DISTANCE: f32 = 0.8;
+
+/// The covariances' grid search radius in cells; a point without k neighbours that close
+/// is searched in the KD-tree.
+const GRID_SEARCH_CELLS: f32 = 6.0;
+
+/// A first cell edge for a cloud of unknown sampling: the edge of a cube per point of its
+/// bounding box, as if the points filled it (surfaces are denser than that).
+fn typical_spacing(points: &[Point]) -> f32 {
+    let Some((lo, hi)) = bounds(points) else {
+        return 1.0;
+    };
+    let volume: f64 = (0..3)
+        .map(|a| (f64::from(hi[a]) - f64::from(lo[a])).max(1e-3))
+        .product();
+    ((volume / points.len().max(1) as f64).cbrt() as f32).max(1e-3)
+}
+
+/// Median distance to the k-th neighbour over up to 64 evenly spread points (searched
+/// within `radius`); 0 when none has k neighbours there.
+fn kth_distance(grid: &CellGrid, k: usize, radius: f32) -> f32 {
+    let points = grid.points();
+    let step = (points.len() / 64).max(1);
+    let mut scratch = Vec::new();
+    let mut kth: Vec<f32> = points
+        .iter()
+        .step_by(step)
+        .filter_map(|p| {
+            grid.knn_within_into(p, radius, k, &mut scratch);
+            (scratch.len() == k).then(|| scratch.iter().map(|n| n.1).fold(0.0, f32::max))
+        })
+        .collect();
+    if kth.is_empty() {
+        return 0.0;
+    }
+    let mid = kth.len() / 2;
+    kth.select_nth_unstable_by(mid, f32::total_cmp);
+    kth[mid].sqrt()
 }
 
 /// Registration and verdict settings.
@@ -388,7 +442,7 @@ impl Gicp {
     ) -> Block {
         let r = t.rotation.to_rotation_matrix().into_inner();
         let tr = t.translation.vector;
-        let max_sq = (self.max_correspondence * self.max_correspondence) as f32;
+        let max_distance = self.max_correspondence as f32;
         let rt = r.transpose();
         // Blocks of H and b. In the source frame J = R [[p]x, -I], so with
         // M' = R^T M R = (R^T C_t R + C_s)^-1 and r' = R^T r the blocks are [p]x^T M' [p]x,
@@ -399,12 +453,9 @@ impl Gicp {
             let ps = to_vec(p);
             let q = r * ps + tr;
             let query = [q.x as f32, q.y as f32, q.z as f32];
-            let Some((j, d2)) = target.cloud.nearest(&query) else {
-                break;
-            };
-            if d2 > max_sq {
+            let Some((j, _)) = target.grid.nearest_within(&query, max_distance) else {
                 continue;
-            }
+            };
             let (Some(pt), Some(ct)) = (
                 target.cloud.points().get(j as usize),
                 target.covs.get(j as usize),

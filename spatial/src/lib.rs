@@ -34,6 +34,7 @@
 //! ```
 
 pub mod basemap;
+pub mod cellgrid;
 pub mod cloud;
 pub mod cluster;
 pub mod covariance;

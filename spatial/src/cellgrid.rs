@@ -1,0 +1,374 @@
+//! [`CellGrid`]: the points of a G-ICP cloud sorted into cubic cells, for the exact k-nearest
+//! search of the covariances and the nearest-within search of the correspondences. Rings of
+//! cells are searched until the k-th distance is inside the searched block.
+//!
+//! Written here rather than using kiddo because of a measurement: on the street pair
+//! (`benches/gicp.rs`, one thread) kiddo 5's `nearest_n_within` allocates a heap per query and
+//! its recursion and heap were 65 % of the preprocessing; on a voxel-downsampled cloud the
+//! neighbours sit in the 3 x 3 x 3 cells around the query, which this finds with 9 column
+//! look-ups and one contiguous slice per column (figures in docs/PERFORMANCE.md).
+
+use crate::cloud::Point;
+
+/// Columns (x, y cells) at most this many per point (plus a floor): the cell is widened on
+/// sparse, wide clouds so the column table stays within a few bytes per point.
+const COLUMNS_PER_POINT: f64 = 4.0;
+const MIN_COLUMNS: f64 = 65_536.0;
+
+/// Cell indices stay well inside i32: the cell is widened on a cloud wider than that.
+const MAX_CELLS_PER_AXIS: f64 = (1u32 << 30) as f64;
+
+/// Points sorted by (column, z cell); a column is an x, y cell of a dense table over the
+/// bounds, its cells are the occupied z cells in ascending order.
+pub struct CellGrid {
+    cell: f32,
+    inv_cell: f32,
+    lo: Point,
+    /// How far a point may sit outside its cell by rounding (m): a part in 10^5 of a cell
+    /// plus a few f32 steps of the largest coordinate.
+    slack: f32,
+    /// Cells per axis.
+    dims: [i64; 3],
+    points: Vec<Point>,
+    /// Per column (y * nx + x), the index of its first cell in `cells`; one more entry at the
+    /// end.
+    column_first: Vec<u32>,
+    /// (z cell, first point) of every occupied cell, in point order; a sentinel at the end
+    /// holds the point count.
+    cells: Vec<(i32, u32)>,
+}
+
+impl CellGrid {
+    /// Sorts `points` (finite ones only; the others are dropped) into cells of about `cell`
+    /// metres. `None` when `cell` is not positive and finite or when no point is finite.
+    pub fn new(mut points: Vec<Point>, cell: f32) -> Option<Self> {
+        if !(cell.is_finite() && cell > 0.0) {
+            return None;
+        }
+        points.retain(|p| p.iter().all(|c| c.is_finite()));
+        points.truncate(u32::MAX as usize - 1);
+        let (lo, hi) = crate::cloud::bounds(&points)?;
+        let extent = |a: usize| f64::from(hi[a]) - f64::from(lo[a]);
+        let area = extent(0) * extent(1);
+        let max_columns = (points.len() as f64 * COLUMNS_PER_POINT).max(MIN_COLUMNS);
+        let cell = f64::from(cell).max((area / max_columns).sqrt()) as f32;
+        // Widened too where an axis would need more cells than the indices hold.
+        let cell = (0..3).fold(cell, |c, a| c.max((extent(a) / MAX_CELLS_PER_AXIS) as f32));
+        let inv_cell = 1.0 / cell;
+        let dims: [i64; 3] = std::array::from_fn(|a| {
+            ((extent(a) * f64::from(inv_cell)).floor() + 1.0).min(MAX_CELLS_PER_AXIS) as i64
+        });
+        let grid_of = |p: &Point| -> [i64; 3] {
+            std::array::from_fn(|a| {
+                (((p[a] - lo[a]) * inv_cell).floor() as i64).clamp(0, dims[a] - 1)
+            })
+        };
+        let mut keyed: Vec<(u64, Point)> = points
+            .iter()
+            .map(|p| {
+                let [x, y, z] = grid_of(p);
+                (((y * dims[0] + x) as u64) << 32 | z as u64, *p)
+            })
+            .collect();
+        // Stable: points of one cell keep their input order, so the grid is the same for
+        // the same input on any machine.
+        keyed.sort_by_key(|&(k, _)| k);
+        let columns = (dims[0] * dims[1]) as usize;
+        let mut column_first = Vec::with_capacity(columns + 1);
+        let mut cells = Vec::new();
+        let mut previous = None;
+        for (i, &(key, p)) in keyed.iter().enumerate() {
+            points[i] = p;
+            if previous == Some(key) {
+                continue;
+            }
+            previous = Some(key);
+            let column = (key >> 32) as usize;
+            while column_first.len() <= column {
+                column_first.push(cells.len() as u32);
+            }
+            cells.push(((key & 0xffff_ffff) as i32, i as u32));
+        }
+        while column_first.len() <= columns {
+            column_first.push(cells.len() as u32);
+        }
+        cells.push((i32::MAX, points.len() as u32));
+        let coordinate_max = lo.iter().chain(&hi).fold(0f32, |m, c| m.max(c.abs()));
+        Some(Self {
+            cell,
+            inv_cell,
+            lo,
+            slack: 1e-5 * cell + 1e-6 * coordinate_max,
+            dims,
+            points,
+            column_first,
+            cells,
+        })
+    }
+
+    /// The points in cell order: indices of the searches refer to this slice.
+    pub fn points(&self) -> &[Point] {
+        &self.points
+    }
+
+    /// The cell edge actually used (m): the one asked for or wider on a sparse wide cloud.
+    pub fn cell(&self) -> f32 {
+        self.cell
+    }
+
+    /// Up to `k` nearest points to `q` within `radius` (index, squared distance, `d2 <=
+    /// radius^2`) into `out` (cleared first), the same set as a KD-tree's: ties broken by the
+    /// lower index. Unordered. `radius` must be finite.
+    pub fn knn_within_into(&self, q: &Point, radius: f32, k: usize, out: &mut Vec<(u32, f32)>) {
+        out.clear();
+        if k == 0 {
+            return;
+        }
+        let max_d2 = radius * radius;
+        let centre = self.cell_of(q);
+        for ring in self.rings(centre, radius) {
+            self.visit_shell(centre, ring, |first, end| {
+                for (i, p) in (first..end).zip(&self.points[first as usize..end as usize]) {
+                    let d2 = dist2(p, q);
+                    if d2 <= max_d2 {
+                        out.push((i, d2));
+                    }
+                }
+            });
+            let covered = self.covered(q, centre, ring);
+            let sure = covered * covered;
+            if covered >= radius || out.iter().filter(|n| n.1 <= sure).count() >= k {
+                break;
+            }
+        }
+        if out.len() > k {
+            out.select_nth_unstable_by(k - 1, |a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            out.truncate(k);
+        }
+    }
+
+    /// Nearest point to `q` within `radius`: (index, squared distance), the lower index on a
+    /// tie. `radius` must be finite.
+    pub fn nearest_within(&self, q: &Point, radius: f32) -> Option<(u32, f32)> {
+        let mut best: Option<(u32, f32)> = None;
+        let max_d2 = radius * radius;
+        let centre = self.cell_of(q);
+        for ring in self.rings(centre, radius) {
+            self.visit_shell(centre, ring, |first, end| {
+                for (i, p) in (first..end).zip(&self.points[first as usize..end as usize]) {
+                    let d2 = dist2(p, q);
+                    let better = match best {
+                        None => d2 <= max_d2,
+                        Some((j, b)) => d2 < b || (d2 == b && i < j),
+                    };
+                    if better {
+                        best = Some((i, d2));
+                    }
+                }
+            });
+            let covered = self.covered(q, centre, ring);
+            if covered >= radius || best.is_some_and(|(_, d2)| d2 <= covered * covered) {
+                break;
+            }
+        }
+        best
+    }
+
+    /// The rings around `centre` worth visiting for points within `radius`: from the first
+    /// that reaches the grid to the one that holds the whole radius or the whole grid.
+    fn rings(&self, centre: [i64; 3], radius: f32) -> std::ops::RangeInclusive<i64> {
+        let mut first = 0;
+        let mut reach = 0;
+        for (c, n) in centre.into_iter().zip(self.dims) {
+            first = first.max(-c).max(c - (n - 1));
+            reach = reach.max(c).max(n - 1 - c);
+        }
+        let for_radius = ((f64::from(radius) * f64::from(self.inv_cell)).ceil() + 1.0)
+            .min(MAX_CELLS_PER_AXIS * 4.0) as i64;
+        first..=for_radius.min(reach)
+    }
+
+    /// The cell of `q`, possibly outside the grid.
+    fn cell_of(&self, q: &Point) -> [i64; 3] {
+        // Clamped far outside the grid (2^40 cells), where every cell is empty alike, so the
+        // ring arithmetic cannot overflow.
+        const FAR: f32 = (1u64 << 40) as f32;
+        std::array::from_fn(|a| {
+            ((q[a] - self.lo[a]) * self.inv_cell)
+                .floor()
+                .clamp(-FAR, FAR) as i64
+        })
+    }
+
+    /// The distance from `q` within which every point has been visited once rings 0..=ring
+    /// around `centre` are: the nearest face of the block, a face at or beyond the grid's edge
+    /// counting as infinitely far. Shrunk by `slack` and a few f32 steps of `q` for points
+    /// rounded into a neighbouring cell.
+    fn covered(&self, q: &Point, centre: [i64; 3], ring: i64) -> f32 {
+        let mut d = f32::INFINITY;
+        for a in 0..3 {
+            let low = centre[a] - ring;
+            if low > 0 {
+                d = d.min(q[a] - (self.lo[a] + low as f32 * self.cell));
+            }
+            let high = centre[a] + ring;
+            if high < self.dims[a] - 1 {
+                d = d.min(self.lo[a] + (high + 1) as f32 * self.cell - q[a]);
+            }
+        }
+        let q_max = q.iter().fold(0f32, |m, c| m.max(c.abs()));
+        (d - self.slack - 1e-6 * q_max).max(0.0)
+    }
+
+    /// Calls `f(first, end)` for the point ranges of the cells at Chebyshev distance `ring`
+    /// from `centre` (the whole block's outer shell; ring 0 is the centre cell).
+    fn visit_shell(&self, centre: [i64; 3], ring: i64, mut f: impl FnMut(u32, u32)) {
+        let [nx, ny, nz] = self.dims;
+        let [cx, cy, cz] = centre;
+        let (z0, z1) = (cz - ring, cz + ring);
+        if z1 < 0 || z0 >= nz {
+            return;
+        }
+        for y in (cy - ring).max(0)..=(cy + ring).min(ny - 1) {
+            let y_face = (y - cy).abs() == ring;
+            for x in (cx - ring).max(0)..=(cx + ring).min(nx - 1) {
+                let column = (y * nx + x) as usize;
+                if y_face || (x - cx).abs() == ring {
+                    self.visit_column(column, z0, z1, &mut f);
+                } else {
+                    self.visit_column(column, z0, z0, &mut f);
+                    if ring > 0 {
+                        self.visit_column(column, z1, z1, &mut f);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The points of the cells of `column` with z cell in z0..=z1: one contiguous range.
+    #[inline]
+    fn visit_column(&self, column: usize, z0: i64, z1: i64, f: &mut impl FnMut(u32, u32)) {
+        let (Some(&a), Some(&b)) = (
+            self.column_first.get(column),
+            self.column_first.get(column + 1),
+        ) else {
+            return;
+        };
+        let Some(cells) = self.cells.get(a as usize..=b as usize) else {
+            return;
+        };
+        // The last entry is the next column's first cell (or the sentinel): it ends the
+        // column's points. Columns hold a few cells: a linear scan.
+        let (column_cells, next) = cells.split_at(cells.len() - 1);
+        let start = column_cells.iter().position(|c| i64::from(c.0) >= z0);
+        let Some(start) = start else { return };
+        let end = column_cells[start..]
+            .iter()
+            .position(|c| i64::from(c.0) > z1)
+            .map_or(next[0].1, |e| column_cells[start + e].1);
+        let first = column_cells[start].1;
+        if first < end {
+            f(first, end);
+        }
+    }
+}
+
+#[inline]
+fn dist2(p: &Point, q: &Point) -> f32 {
+    let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+    dx * dx + dy * dy + dz * dz
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::Rng;
+
+    /// The k nearest by brute force, ties by the lower index, as sorted (d2, index).
+    fn brute(points: &[Point], q: &Point, radius: f32, k: usize) -> Vec<(f32, u32)> {
+        let mut all: Vec<(f32, u32)> = (0u32..)
+            .zip(points)
+            .map(|(i, p)| (dist2(p, q), i))
+            .filter(|n| n.0 <= radius * radius)
+            .collect();
+        all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        all.truncate(k);
+        all
+    }
+
+    fn sorted(found: &[(u32, f32)]) -> Vec<(f32, u32)> {
+        let mut v: Vec<(f32, u32)> = found.iter().map(|&(i, d)| (d, i)).collect();
+        v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        v
+    }
+
+    fn check(points: Vec<Point>, cell: f32, queries: &[Point]) {
+        let grid = CellGrid::new(points, cell).unwrap();
+        let pts = grid.points().to_vec();
+        let mut out = Vec::new();
+        for q in queries {
+            for (radius, k) in [(0.3f32, 1usize), (1.0, 5), (2.0, 20), (50.0, 40), (0.0, 3)] {
+                grid.knn_within_into(q, radius, k, &mut out);
+                assert_eq!(
+                    sorted(&out),
+                    brute(&pts, q, radius, k),
+                    "{q:?} r {radius} k {k}"
+                );
+                let nearest = grid.nearest_within(q, radius).map(|(i, d)| (d, i));
+                assert_eq!(nearest, brute(&pts, q, radius, 1).first().copied(), "{q:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn random_cloud_matches_brute_force_inside_and_outside() {
+        let mut rng = Rng::new(7);
+        let pts: Vec<Point> = (0..3000)
+            .map(|_| {
+                let mut u = || rng.uniform() as f32;
+                [u() * 20.0 - 5.0, u() * 8.0, u() * 3.0]
+            })
+            .collect();
+        let mut queries: Vec<Point> = pts.iter().step_by(37).copied().collect();
+        queries.extend([[-7.0, 4.0, 1.0], [30.0, -3.0, 9.0], [2.0, 4.0, -0.5]]);
+        for cell in [0.2f32, 0.5, 1.3] {
+            check(pts.clone(), cell, &queries);
+        }
+    }
+
+    #[test]
+    fn lattice_ties_go_to_the_lower_index() {
+        // Points on cell faces and equidistant from the queries.
+        let pts: Vec<Point> = (0..1000)
+            .map(|i| {
+                [
+                    (i % 10) as f32 * 0.5,
+                    ((i / 10) % 10) as f32 * 0.5,
+                    (i / 100) as f32 * 0.5,
+                ]
+            })
+            .collect();
+        let queries = [
+            [1.25, 1.25, 1.25],
+            [1.0, 1.0, 1.0],
+            [0.0, 0.0, 0.0],
+            [4.75, 2.5, 6.0],
+        ];
+        check(pts, 0.5, &queries);
+    }
+
+    #[test]
+    fn bad_cells_empty_clouds_and_wide_sparse_clouds() {
+        assert!(CellGrid::new(vec![[0.0; 3]], 0.0).is_none());
+        assert!(CellGrid::new(vec![[0.0; 3]], f32::NAN).is_none());
+        assert!(CellGrid::new(vec![[f32::NAN, 0.0, 0.0]], 1.0).is_none());
+        // 2 km wide at 1 cm cells would be 4e10 columns: the cell is widened.
+        let wide = vec![[0.0, 0.0, 0.0], [2000.0, 2000.0, 1.0], [1000.0, 3.0, 0.5]];
+        let grid = CellGrid::new(wide.clone(), 0.01).unwrap();
+        assert!(grid.cell() > 1.0);
+        check(wide, 0.01, &[[999.0, 2.0, 0.0], [f32::MAX, 0.0, 0.0]]);
+        let g = CellGrid::new(vec![[1.0, 2.0, 3.0]], 1.0).unwrap();
+        assert_eq!(g.nearest_within(&[f32::NAN, 0.0, 0.0], 10.0), None);
+        assert_eq!(g.nearest_within(&[f32::INFINITY, 0.0, 0.0], 10.0), None);
+    }
+}
