@@ -4,7 +4,7 @@
 
 use std::num::NonZero;
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
 use crate::cellgrid::CellGrid;
@@ -93,16 +93,65 @@ pub fn shape_of(points: &[Point], q: &Point, neighbours: &[(u32, f32)]) -> Optio
 }
 
 /// Eigenvalues (ascending) and unit eigenvectors (columns, in that order) of a symmetric
-/// 3x3 matrix.
+/// 3x3 matrix, by cyclic Jacobi rotations. Written here rather than nalgebra's
+/// `SymmetricEigen` because of a measurement: the general tridiagonal-QR path was 11-16 % of
+/// the G-ICP preprocessing on the street pair (perf, `benches/gicp.rs`); Jacobi on 3x3
+/// converges in a few sweeps of three rotations and is accurate for small eigenvalues too.
 fn symmetric_eigen(a: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
-    let eig = SymmetricEigen::new(*a);
+    let mut m = *a;
+    let mut v = Matrix3::identity();
+    let scale = m.norm_squared();
+    for _ in 0..JACOBI_MAX_SWEEPS {
+        let off = m[(0, 1)].powi(2) + m[(0, 2)].powi(2) + m[(1, 2)].powi(2);
+        if off <= JACOBI_TOLERANCE * scale {
+            break;
+        }
+        for (p, q, r) in [(0, 1, 2), (0, 2, 1), (1, 2, 0)] {
+            let apq = m[(p, q)];
+            if apq == 0.0 {
+                continue;
+            }
+            let theta = (m[(q, q)] - m[(p, p)]) / (2.0 * apq);
+            // t = tan of the rotation angle, the smaller root; 1 / (2 theta) where theta^2
+            // would overflow.
+            let t = if theta.abs() > 1e150 {
+                0.5 / theta
+            } else {
+                let t = 1.0 / (theta.abs() + (theta * theta + 1.0).sqrt());
+                if theta < 0.0 { -t } else { t }
+            };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            m[(p, p)] -= t * apq;
+            m[(q, q)] += t * apq;
+            m[(p, q)] = 0.0;
+            m[(q, p)] = 0.0;
+            let (arp, arq) = (m[(r, p)], m[(r, q)]);
+            m[(r, p)] = c * arp - s * arq;
+            m[(p, r)] = m[(r, p)];
+            m[(r, q)] = s * arp + c * arq;
+            m[(q, r)] = m[(r, q)];
+            for row in 0..3 {
+                let (vp, vq) = (v[(row, p)], v[(row, q)]);
+                v[(row, p)] = c * vp - s * vq;
+                v[(row, q)] = s * vp + c * vq;
+            }
+        }
+    }
+    let diagonal = [m[(0, 0)], m[(1, 1)], m[(2, 2)]];
     let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    order.sort_by(|&a, &b| diagonal[a].total_cmp(&diagonal[b]));
     (
-        order.map(|i| eig.eigenvalues[i]),
-        Matrix3::from_columns(&order.map(|i| eig.eigenvectors.column(i).into_owned())),
+        order.map(|i| diagonal[i]),
+        Matrix3::from_columns(&order.map(|i| v.column(i).into_owned())),
     )
 }
+
+/// Off-diagonal weight (sum of squares) below which the Jacobi sweeps stop, relative to the
+/// whole matrix's: about f64 precision on the off-diagonal elements.
+const JACOBI_TOLERANCE: f64 = 1e-32;
+/// Jacobi converges quadratically: 3x3 needs 3-5 sweeps; this bounds odd inputs (NaN).
+const JACOBI_MAX_SWEEPS: usize = 12;
 
 /// Plane-regularised covariances of every point of `grid` from its `k` neighbours; a
 /// point with fewer than 3 neighbours gets the identity (point-to-point). The neighbours
@@ -167,6 +216,42 @@ mod tests {
         assert!(((n.transpose() * c * n)[0] - PLANE_EPSILON).abs() < 1e-6);
         assert!(((u.transpose() * c * u)[0] - 1.0).abs() < 1e-6);
         assert!(((v.transpose() * c * v)[0] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn jacobi_eigen_decomposes_random_and_degenerate_matrices() {
+        let mut rng = crate::synthetic::Rng::new(3);
+        let mut cases: Vec<Matrix3<f64>> = (0..200)
+            .map(|_| {
+                let b = Matrix3::from_fn(|_, _| rng.normal());
+                b * b.transpose() * 10f64.powi((rng.uniform() * 8.0) as i32 - 6)
+            })
+            .collect();
+        let n = Vector3::new(0.3, -0.2, 0.9).normalize();
+        cases.extend([
+            Matrix3::zeros(),
+            Matrix3::identity(),
+            n * n.transpose(),
+            Matrix3::identity() - n * n.transpose() * (1.0 - 1e-9),
+            Matrix3::from_diagonal(&Vector3::new(3.0, 1.0, 2.0)),
+        ]);
+        for a in cases {
+            let (l, v) = symmetric_eigen(&a);
+            let reference = nalgebra::SymmetricEigen::new(a);
+            let mut expected: Vec<f64> = reference.eigenvalues.iter().copied().collect();
+            expected.sort_by(f64::total_cmp);
+            let scale = a.norm().max(f64::MIN_POSITIVE);
+            assert!(l[0] <= l[1] && l[1] <= l[2], "{l:?}");
+            for i in 0..3 {
+                assert!(
+                    (l[i] - expected[i]).abs() <= 1e-12 * scale,
+                    "{a} {l:?} {expected:?}"
+                );
+                let col = v.column(i);
+                assert!((a * col - col * l[i]).norm() <= 1e-12 * scale, "{a} {i}");
+            }
+            assert!((v.transpose() * v - Matrix3::identity()).norm() < 1e-12);
+        }
     }
 
     #[test]
