@@ -174,6 +174,44 @@ impl CellGrid {
         best
     }
 
+    /// As [`Self::nearest_within`], given a point `hint` (an index) that is likely near `q`:
+    /// only the cells within its distance from `q` are searched. The registration passes the
+    /// previous iteration's correspondence, which after the first step is a few centimetres
+    /// off and narrows the search to a cell or two. Same answer as without the hint.
+    pub fn nearest_within_hinted(&self, q: &Point, radius: f32, hint: u32) -> Option<(u32, f32)> {
+        let Some(h) = self.points.get(hint as usize) else {
+            return self.nearest_within(q, radius);
+        };
+        let hint_d2 = dist2(h, q);
+        if !(hint_d2 <= radius * radius) {
+            return self.nearest_within(q, radius);
+        }
+        let q_max = q.iter().fold(0f32, |m, c| m.max(c.abs()));
+        let reach = hint_d2.sqrt() * (1.0 + 1e-5) + self.slack + 1e-6 * q_max;
+        let span: [(i64, i64); 3] = std::array::from_fn(|a| {
+            let cell = |c: f32| ((c - self.lo[a]) * self.inv_cell).floor() as i64;
+            (
+                cell(q[a] - reach).max(0),
+                cell(q[a] + reach).min(self.dims[a] - 1),
+            )
+        });
+        let mut best = (hint, hint_d2);
+        for y in span[1].0..=span[1].1 {
+            for x in span[0].0..=span[0].1 {
+                let column = (y * self.dims[0] + x) as usize;
+                self.visit_column(column, span[2].0, span[2].1, &mut |first, end| {
+                    for (i, p) in (first..end).zip(&self.points[first as usize..end as usize]) {
+                        let d2 = dist2(p, q);
+                        if d2 < best.1 || (d2 == best.1 && i < best.0) {
+                            best = (i, d2);
+                        }
+                    }
+                });
+            }
+        }
+        Some(best)
+    }
+
     /// The rings around `centre` worth visiting for points within `radius`: from the first
     /// that reaches the grid to the one that holds the whole radius or the whole grid.
     fn rings(&self, centre: [i64; 3], radius: f32) -> std::ops::RangeInclusive<i64> {
@@ -316,6 +354,10 @@ mod tests {
                 );
                 let nearest = grid.nearest_within(q, radius).map(|(i, d)| (d, i));
                 assert_eq!(nearest, brute(&pts, q, radius, 1).first().copied(), "{q:?}");
+                for hint in [0, 17, pts.len() as u32 / 2, u32::MAX] {
+                    let hinted = grid.nearest_within_hinted(q, radius, hint);
+                    assert_eq!(hinted.map(|(i, d)| (d, i)), nearest, "{q:?} hint {hint}");
+                }
             }
         }
     }

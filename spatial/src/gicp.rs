@@ -73,6 +73,9 @@ impl GicpCloud {
                 needed: k.get(),
             });
         }
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(CELL_PER_KTH_DISTANCE);
         let cell = CELL_PER_KTH_DISTANCE * kth_distance(&coarse, k.get(), 64.0 * provisional);
         let grid = if cell > 0.0 && (cell / coarse.cell() - 1.0).abs() > 0.25 {
             CellGrid::new(coarse.points().to_vec(), cell).unwrap_or(coarse)
@@ -282,7 +285,9 @@ impl Gicp {
         let mut lambda = 1e-6;
         let mut converged = false;
         let mut iterations = 0;
-        let mut lin = self.linearise(target, source, &t, &mut pairs);
+        // The previous correspondence of each source point, to start its search from.
+        let mut hints = vec![NO_HINT; source.cloud.len()];
+        let mut lin = self.linearise(target, source, &t, &mut pairs, &mut hints);
         lin.hold(&hold);
         for _ in 0..self.max_iterations {
             iterations += 1;
@@ -314,7 +319,7 @@ impl Gicp {
                 converged = true;
                 break;
             }
-            lin = self.linearise(target, source, &t, &mut pairs);
+            lin = self.linearise(target, source, &t, &mut pairs, &mut hints);
             lin.hold(&hold);
         }
         self.result(t, &lin, source.cloud.len(), iterations, converged, &hold)
@@ -376,6 +381,7 @@ impl Gicp {
         source: &GicpCloud,
         t: &Isometry3<f64>,
         pairs: &mut Vec<(u32, u32)>,
+        hints: &mut [u32],
     ) -> Linearised {
         pairs.clear();
         let points = source.cloud.points();
@@ -385,14 +391,21 @@ impl Gicp {
             points
                 .par_chunks(BLOCK)
                 .zip(source.covs.par_chunks(BLOCK))
+                .zip(hints.par_chunks(BLOCK))
                 .enumerate()
-                .map(|(k, (p, c))| self.linearise_block(target, t, k * BLOCK, p, c))
+                .map(|(k, ((p, c), h))| self.linearise_block(target, t, k * BLOCK, p, c, h))
                 .collect()
         };
         let mut acc = Sums::default();
         for block in &blocks {
             acc.add(&block.sums);
             pairs.extend_from_slice(&block.pairs);
+        }
+        hints.fill(NO_HINT);
+        for &(i, j) in pairs.iter() {
+            if let Some(h) = hints.get_mut(i as usize) {
+                *h = j;
+            }
         }
         let Sums {
             h_rr,
@@ -439,6 +452,7 @@ impl Gicp {
         first: usize,
         points: &[Point],
         covs: &[Matrix3<f64>],
+        hints: &[u32],
     ) -> Block {
         let r = t.rotation.to_rotation_matrix().into_inner();
         let tr = t.translation.vector;
@@ -449,11 +463,14 @@ impl Gicp {
         // -[p]x^T M', M' and [p]x^T M' r', -M' r': a third fewer flops than the 3x6 form.
         let mut s = Sums::default();
         let mut pairs = Vec::with_capacity(points.len());
-        for (i, (p, cs)) in points.iter().zip(covs).enumerate() {
+        for (i, ((p, cs), &hint)) in points.iter().zip(covs).zip(hints).enumerate() {
             let ps = to_vec(p);
             let q = r * ps + tr;
             let query = [q.x as f32, q.y as f32, q.z as f32];
-            let Some((j, _)) = target.grid.nearest_within(&query, max_distance) else {
+            let Some((j, _)) = target
+                .grid
+                .nearest_within_hinted(&query, max_distance, hint)
+            else {
                 continue;
             };
             let (Some(pt), Some(ct)) = (
@@ -516,6 +533,9 @@ impl Gicp {
         errors.iter().sum()
     }
 }
+
+/// No previous correspondence (see [`CellGrid::nearest_within_hinted`]).
+const NO_HINT: u32 = u32::MAX;
 
 /// Source points per block of the parallel linearisation: a few hundred microseconds of
 /// work, enough to keep the scheduling cost small, and 20-50 blocks for a roadside frame.
