@@ -73,9 +73,6 @@ impl GicpCloud {
                 needed: k.get(),
             });
         }
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(CELL_PER_KTH_DISTANCE);
         let cell = CELL_PER_KTH_DISTANCE * kth_distance(&coarse, k.get(), 64.0 * provisional);
         let grid = if cell > 0.0 && (cell / coarse.cell() - 1.0).abs() > 0.25 {
             CellGrid::new(coarse.points().to_vec(), cell).unwrap_or(coarse)
