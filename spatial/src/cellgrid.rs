@@ -18,6 +18,30 @@ const MIN_COLUMNS: f64 = 65_536.0;
 /// Cell indices stay well inside i32: the cell is widened on a cloud wider than that.
 const MAX_CELLS_PER_AXIS: f64 = (1u32 << 30) as f64;
 
+/// A neighbour found in a [`CellGrid`]: the squared distance's bits above its index, so
+/// that the integer order is (distance, index) for the non-negative distances.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Neighbour(u64);
+
+impl Neighbour {
+    #[inline]
+    fn new(index: u32, d2: f32) -> Self {
+        Self(u64::from(d2.to_bits()) << 32 | u64::from(index))
+    }
+
+    /// Index into [`CellGrid::points`].
+    #[inline]
+    pub fn index(self) -> u32 {
+        self.0 as u32
+    }
+
+    /// Squared distance (m^2).
+    #[inline]
+    pub fn d2(self) -> f32 {
+        f32::from_bits((self.0 >> 32) as u32)
+    }
+}
+
 /// Points sorted by (column, z cell); a column is an x, y cell of a dense table over the
 /// bounds, its cells are the occupied z cells in ascending order.
 pub struct CellGrid {
@@ -119,7 +143,7 @@ impl CellGrid {
     /// Up to `k` nearest points to `q` within `radius` (index, squared distance, `d2 <=
     /// radius^2`) into `out` (cleared first), the same set as a KD-tree's: ties broken by the
     /// lower index. Unordered. `radius` must be finite.
-    pub fn knn_within_into(&self, q: &Point, radius: f32, k: usize, out: &mut Vec<(u32, f32)>) {
+    pub fn knn_within_into(&self, q: &Point, radius: f32, k: usize, out: &mut Vec<Neighbour>) {
         out.clear();
         if k == 0 {
             return;
@@ -131,18 +155,19 @@ impl CellGrid {
                 for (i, p) in (first..end).zip(&self.points[first as usize..end as usize]) {
                     let d2 = dist2(p, q);
                     if d2 <= max_d2 {
-                        out.push((i, d2));
+                        out.push(Neighbour::new(i, d2));
                     }
                 }
             });
             let covered = self.covered(q, centre, ring);
-            let sure = covered * covered;
-            if covered >= radius || out.iter().filter(|n| n.1 <= sure).count() >= k {
+            let sure = Neighbour::new(u32::MAX, covered * covered);
+            if covered >= radius || out.iter().filter(|&&n| n <= sure).count() >= k {
                 break;
             }
         }
         if out.len() > k {
-            out.select_nth_unstable_by(k - 1, |a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            // Integer keys: several times cheaper to select on than (f32, u32) pairs.
+            out.select_nth_unstable(k - 1);
             out.truncate(k);
         }
     }
@@ -334,8 +359,8 @@ mod tests {
         all
     }
 
-    fn sorted(found: &[(u32, f32)]) -> Vec<(f32, u32)> {
-        let mut v: Vec<(f32, u32)> = found.iter().map(|&(i, d)| (d, i)).collect();
+    fn sorted(found: &[Neighbour]) -> Vec<(f32, u32)> {
+        let mut v: Vec<(f32, u32)> = found.iter().map(|n| (n.d2(), n.index())).collect();
         v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         v
     }

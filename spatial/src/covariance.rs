@@ -53,26 +53,31 @@ pub fn local_shape(
     if scratch.len() < k.get() && hint_radius.is_finite() {
         cloud.knn_into(q, k, scratch);
     }
-    shape_of(cloud.points(), q, scratch)
+    shape_of(cloud.points(), q, scratch.iter().map(|n| n.0))
 }
 
-/// Shape of `neighbours` (indices into `points`, with any second field) around `q`; `None`
-/// with fewer than 3.
-pub fn shape_of(points: &[Point], q: &Point, neighbours: &[(u32, f32)]) -> Option<LocalShape> {
-    if neighbours.len() < 3 {
-        return None;
-    }
+/// Shape of `neighbours` (indices into `points`) around `q`; `None` with fewer than 3.
+pub fn shape_of(
+    points: &[Point],
+    q: &Point,
+    neighbours: impl IntoIterator<Item = u32>,
+) -> Option<LocalShape> {
     // Relative to the query point: f32 coordinates far from the origin keep their precision.
     let o = Vector3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
     let mut sum = Vector3::zeros();
     let mut outer = Matrix3::zeros();
-    for &(j, _) in neighbours {
+    let mut count = 0usize;
+    for j in neighbours {
+        count += 1;
         let p = points.get(j as usize)?;
         let d = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) - o;
         sum += d;
         outer += d * d.transpose();
     }
-    let n = neighbours.len() as f64;
+    if count < 3 {
+        return None;
+    }
+    let n = count as f64;
     let mean = sum / n;
     let covariance = (outer - mean * mean.transpose() * n) / n;
     let (eigenvalues, eigenvectors) = symmetric_eigen(&covariance);
@@ -167,14 +172,16 @@ pub fn plane_covariances(
     grid.points()
         .par_iter()
         .map_init(
-            || Vec::with_capacity(4 * k.get()),
-            |scratch, p| {
+            || (Vec::with_capacity(4 * k.get()), Vec::new()),
+            |(scratch, fallback), p| {
                 grid.knn_within_into(p, hint_radius, k.get(), scratch);
-                if scratch.len() < k.get() {
-                    cloud.knn_into(p, k, scratch);
-                }
-                shape_of(grid.points(), p, scratch)
-                    .map_or_else(Matrix3::identity, |s| s.regularised())
+                let shape = if scratch.len() < k.get() {
+                    cloud.knn_into(p, k, fallback);
+                    shape_of(grid.points(), p, fallback.iter().map(|n| n.0))
+                } else {
+                    shape_of(grid.points(), p, scratch.iter().map(|n| n.index()))
+                };
+                shape.map_or_else(Matrix3::identity, |s| s.regularised())
             },
         )
         .collect()

@@ -128,7 +128,7 @@ fn kth_distance(grid: &CellGrid, k: usize, radius: f32) -> f32 {
         .step_by(step)
         .filter_map(|p| {
             grid.knn_within_into(p, radius, k, &mut scratch);
-            (scratch.len() == k).then(|| scratch.iter().map(|n| n.1).fold(0.0, f32::max))
+            (scratch.len() == k).then(|| scratch.iter().map(|n| n.d2()).fold(0.0, f32::max))
         })
         .collect();
     if kth.is_empty() {
