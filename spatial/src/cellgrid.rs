@@ -43,7 +43,7 @@ impl Neighbour {
 }
 
 /// Points sorted by (column, z cell); a column is an x, y cell of a dense table over the
-/// bounds, its cells are the occupied z cells in ascending order.
+/// bounds (x-major, as the voxel grid's output, which then comes nearly sorted), its cells are the occupied z cells in ascending order.
 pub struct CellGrid {
     cell: f32,
     inv_cell: f32,
@@ -54,7 +54,7 @@ pub struct CellGrid {
     /// Cells per axis.
     dims: [i64; 3],
     points: Vec<Point>,
-    /// Per column (y * nx + x), the index of its first cell in `cells`; one more entry at the
+    /// Per column (x * ny + y), the index of its first cell in `cells`; one more entry at the
     /// end.
     column_first: Vec<u32>,
     /// (z cell, first point) of every occupied cell, in point order; a sentinel at the end
@@ -91,7 +91,7 @@ impl CellGrid {
             .iter()
             .map(|p| {
                 let [x, y, z] = grid_of(p);
-                (((y * dims[0] + x) as u64) << 32 | z as u64, *p)
+                (((x * dims[1] + y) as u64) << 32 | z as u64, *p)
             })
             .collect();
         // Stable: points of one cell keep their input order, so the grid is the same for
@@ -221,9 +221,9 @@ impl CellGrid {
             )
         });
         let mut best = (hint, hint_d2);
-        for y in span[1].0..=span[1].1 {
-            for x in span[0].0..=span[0].1 {
-                let column = (y * self.dims[0] + x) as usize;
+        for x in span[0].0..=span[0].1 {
+            for y in span[1].0..=span[1].1 {
+                let column = (x * self.dims[1] + y) as usize;
                 self.visit_column(column, span[2].0, span[2].1, &mut |first, end| {
                     for (i, p) in (first..end).zip(&self.points[first as usize..end as usize]) {
                         let d2 = dist2(p, q);
@@ -292,11 +292,11 @@ impl CellGrid {
         if z1 < 0 || z0 >= nz {
             return;
         }
-        for y in (cy - ring).max(0)..=(cy + ring).min(ny - 1) {
-            let y_face = (y - cy).abs() == ring;
-            for x in (cx - ring).max(0)..=(cx + ring).min(nx - 1) {
-                let column = (y * nx + x) as usize;
-                if y_face || (x - cx).abs() == ring {
+        for x in (cx - ring).max(0)..=(cx + ring).min(nx - 1) {
+            let x_face = (x - cx).abs() == ring;
+            for y in (cy - ring).max(0)..=(cy + ring).min(ny - 1) {
+                let column = (x * ny + y) as usize;
+                if x_face || (y - cy).abs() == ring {
                     self.visit_column(column, z0, z1, &mut f);
                 } else {
                     self.visit_column(column, z0, z0, &mut f);

@@ -3,6 +3,7 @@
 //! and the local normal and planarity the time guarantee's feature measure uses.
 
 use std::num::NonZero;
+use std::sync::OnceLock;
 
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -160,14 +161,15 @@ const JACOBI_MAX_SWEEPS: usize = 12;
 
 /// Plane-regularised covariances of every point of `grid` from its `k` neighbours; a
 /// point with fewer than 3 neighbours gets the identity (point-to-point). The neighbours
-/// are sought in `grid` within `hint_radius` and, when fewer than k are there, in `cloud`
-/// (the same points, in the same order) without bound: the k nearest for any hint.
+/// are sought in `grid` within `hint_radius` (finite) and, for a point with fewer than k
+/// there, in a KD-tree of the same points without bound: the k nearest for any hint. The
+/// tree is built only when such a point exists (on a voxelised cloud, rarely).
 pub fn plane_covariances(
     grid: &CellGrid,
-    cloud: &IndexedCloud,
     k: NonZero<usize>,
     hint_radius: f32,
 ) -> Vec<Matrix3<f64>> {
+    let tree: OnceLock<IndexedCloud> = OnceLock::new();
     // Each point on its own: the result is the same on any number of threads.
     grid.points()
         .par_iter()
@@ -176,7 +178,8 @@ pub fn plane_covariances(
             |(scratch, fallback), p| {
                 grid.knn_within_into(p, hint_radius, k.get(), scratch);
                 let shape = if scratch.len() < k.get() {
-                    cloud.knn_into(p, k, fallback);
+                    let tree = tree.get_or_init(|| IndexedCloud::new(grid.points().to_vec()));
+                    tree.knn_into(p, k, fallback);
                     shape_of(grid.points(), p, fallback.iter().map(|n| n.0))
                 } else {
                     shape_of(grid.points(), p, scratch.iter().map(|n| n.index()))
@@ -213,7 +216,7 @@ mod tests {
         assert!(shape.planarity > 0.2, "{}", shape.planarity);
         assert!(shape.eigenvalues[0] < 1e-10);
         let grid = CellGrid::new(cloud.points().to_vec(), 0.2).unwrap();
-        let covs = plane_covariances(&grid, &IndexedCloud::new(grid.points().to_vec()), k, 1.0);
+        let covs = plane_covariances(&grid, k, 1.0);
         let i = grid
             .points()
             .iter()
@@ -271,9 +274,26 @@ mod tests {
         let two = IndexedCloud::new(vec![[0.0; 3], [1.0, 0.0, 0.0]]);
         assert!(local_shape(&two, &[0.0; 3], k, 1.0, &mut s).is_none());
         let grid = CellGrid::new(two.points().to_vec(), 0.5).unwrap();
-        assert_eq!(
-            plane_covariances(&grid, &two, k, 1.0)[0],
-            Matrix3::identity()
-        );
+        assert_eq!(plane_covariances(&grid, k, 1.0)[0], Matrix3::identity());
+    }
+
+    #[test]
+    fn points_short_of_k_neighbours_within_the_hint_get_the_unbounded_k_nearest() {
+        // A sparse, tilted random patch: a 0.15 m hint holds fewer than 10 neighbours.
+        let mut rng = crate::synthetic::Rng::new(5);
+        let pts: Vec<Point> = (0..300)
+            .map(|_| {
+                let (x, y) = (rng.uniform() * 4.0, rng.uniform() * 4.0);
+                [x as f32, y as f32, (0.3 * x + 0.1 * y) as f32]
+            })
+            .collect();
+        let grid = CellGrid::new(pts, 0.1).unwrap();
+        let k = NonZero::new(10).unwrap();
+        let hinted = plane_covariances(&grid, k, 0.15);
+        let unbounded = plane_covariances(&grid, k, 100.0);
+        for (a, b) in hinted.iter().zip(&unbounded) {
+            // The same neighbours, summed in another order.
+            assert!((a - b).norm() < 1e-9, "{a} {b}");
+        }
     }
 }

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use thiserror::Error;
 
 use crate::cellgrid::CellGrid;
-use crate::cloud::{IndexedCloud, Point, bounds};
+use crate::cloud::{Point, bounds};
 use crate::covariance::plane_covariances;
 pub use crate::degeneracy::{Degeneracy, Direction};
 use crate::degeneracy::{analyse_holding, pin_axis};
@@ -39,7 +39,6 @@ pub enum GicpError {
 
 /// A downsampled, indexed cloud with plane-regularised covariances: source or target.
 pub struct GicpCloud {
-    cloud: IndexedCloud,
     grid: CellGrid,
     covs: Vec<Matrix3<f64>>,
 }
@@ -58,8 +57,11 @@ impl GicpCloud {
             grid.downsample(points, &mut out);
             out
         };
+        // A first guess of the cell; the grid is rebuilt when the sampled spacing calls for
+        // a cell off by more than 40 % (the search time is flat within that, measured on the
+        // street pair from 0.65 to 1.3 times the chosen cell).
         let provisional = if prep.voxel > 0.0 {
-            prep.voxel
+            PROVISIONAL_CELL_PER_VOXEL * prep.voxel
         } else {
             typical_spacing(&pts)
         };
@@ -74,24 +76,21 @@ impl GicpCloud {
             });
         }
         let cell = CELL_PER_KTH_DISTANCE * kth_distance(&coarse, k.get(), 64.0 * provisional);
-        let grid = if cell > 0.0 && (cell / coarse.cell() - 1.0).abs() > 0.25 {
+        let grid = if cell > 0.0 && !(0.7..1.4).contains(&(cell / coarse.cell())) {
             CellGrid::new(coarse.points().to_vec(), cell).unwrap_or(coarse)
         } else {
             coarse
         };
-        // The KD-tree over the same points in the same (cell) order, for callers and for a
-        // point without k neighbours within the grid's search radius.
-        let cloud = IndexedCloud::new(grid.points().to_vec());
-        let covs = plane_covariances(&grid, &cloud, k, GRID_SEARCH_CELLS * grid.cell());
-        Ok(Self { cloud, grid, covs })
+        let covs = plane_covariances(&grid, k, GRID_SEARCH_CELLS * grid.cell());
+        Ok(Self { grid, covs })
     }
 
-    /// The prepared points and their KD-tree.
-    pub fn cloud(&self) -> &IndexedCloud {
-        &self.cloud
+    /// The prepared (downsampled, finite) points, in the grid's cell order.
+    pub fn points(&self) -> &[Point] {
+        self.grid.points()
     }
 
-    /// One regularised covariance per point of [`Self::cloud`].
+    /// One regularised covariance per point of [`Self::points`].
     pub fn covariances(&self) -> &[Matrix3<f64>] {
         &self.covs
     }
@@ -100,6 +99,10 @@ impl GicpCloud {
 /// Grid cell edge per median k-th neighbour distance: the 3 x 3 x 3 cells around a point
 /// then usually hold its k neighbours (set on the street pair, `benches/gicp.rs`).
 const CELL_PER_KTH_DISTANCE: f32 = 0.8;
+
+/// The street pair's voxelised clouds (0.25 m) have their 20th neighbour at 1.3 m: a cell
+/// of four voxels.
+const PROVISIONAL_CELL_PER_VOXEL: f32 = 4.0;
 
 /// The covariances' grid search radius in cells; a point without k neighbours that close
 /// is searched in the KD-tree.
@@ -278,12 +281,12 @@ impl Gicp {
             hold[d.axis()] = true;
         }
         let mut t = *initial;
-        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(source.cloud.len());
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(source.points().len());
         let mut lambda = 1e-6;
         let mut converged = false;
         let mut iterations = 0;
         // The previous correspondence of each source point, to start its search from.
-        let mut hints = vec![NO_HINT; source.cloud.len()];
+        let mut hints = vec![NO_HINT; source.points().len()];
         let mut lin = self.linearise(target, source, &t, &mut pairs, &mut hints);
         lin.hold(&hold);
         for _ in 0..self.max_iterations {
@@ -319,7 +322,7 @@ impl Gicp {
             lin = self.linearise(target, source, &t, &mut pairs, &mut hints);
             lin.hold(&hold);
         }
-        self.result(t, &lin, source.cloud.len(), iterations, converged, &hold)
+        self.result(t, &lin, source.points().len(), iterations, converged, &hold)
     }
 
     fn result(
@@ -381,8 +384,8 @@ impl Gicp {
         hints: &mut [u32],
     ) -> Linearised {
         pairs.clear();
-        let points = source.cloud.points();
-        let blocks: Vec<Block> = if target.cloud.is_empty() {
+        let points = source.points();
+        let blocks: Vec<Block> = if target.points().is_empty() {
             Vec::new()
         } else {
             points
@@ -470,10 +473,9 @@ impl Gicp {
             else {
                 continue;
             };
-            let (Some(pt), Some(ct)) = (
-                target.cloud.points().get(j as usize),
-                target.covs.get(j as usize),
-            ) else {
+            let (Some(pt), Some(ct)) =
+                (target.points().get(j as usize), target.covs.get(j as usize))
+            else {
                 continue;
             };
             let Some((m, res)) = source_frame_terms(&r, &rt, &q, pt, cs, ct) else {
@@ -511,9 +513,9 @@ impl Gicp {
             let mut error = 0.0;
             for &(i, j) in block {
                 let (Some(ps), Some(cs), Some(pt), Some(ct)) = (
-                    source.cloud.points().get(i as usize),
+                    source.points().get(i as usize),
                     source.covs.get(i as usize),
-                    target.cloud.points().get(j as usize),
+                    target.points().get(j as usize),
                     target.covs.get(j as usize),
                 ) else {
                     continue;

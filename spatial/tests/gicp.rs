@@ -69,7 +69,7 @@ fn shared_street_pair_matches_ground_truth_at_least_as_well_as_small_gicp() {
     eprintln!(
         "street_pair_a: {} source points after downsampling, {} iterations, inliers {:.3}, \
          error {et:.4} cm {er:.5} deg, relative eigenvalues {:?}",
-        s.cloud().len(),
+        s.points().len(),
         reg.iterations,
         reg.inlier_ratio,
         reg.degeneracy.relative_eigenvalues
