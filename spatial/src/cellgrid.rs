@@ -84,7 +84,7 @@ impl CellGrid {
         });
         let grid_of = |p: &Point| -> [i64; 3] {
             std::array::from_fn(|a| {
-                (((p[a] - lo[a]) * inv_cell).floor() as i64).clamp(0, dims[a] - 1)
+                floor_i64((p[a] - lo[a]) * inv_cell).clamp(0, dims[a] - 1)
             })
         };
         let mut keyed: Vec<(u64, Point)> = points
@@ -214,7 +214,7 @@ impl CellGrid {
         let q_max = q.iter().fold(0f32, |m, c| m.max(c.abs()));
         let reach = hint_d2.sqrt() * (1.0 + 1e-5) + self.slack + 1e-6 * q_max;
         let span: [(i64, i64); 3] = std::array::from_fn(|a| {
-            let cell = |c: f32| ((c - self.lo[a]) * self.inv_cell).floor() as i64;
+            let cell = |c: f32| floor_i64((c - self.lo[a]) * self.inv_cell);
             (
                 cell(q[a] - reach).max(0),
                 cell(q[a] + reach).min(self.dims[a] - 1),
@@ -255,12 +255,8 @@ impl CellGrid {
     fn cell_of(&self, q: &Point) -> [i64; 3] {
         // Clamped far outside the grid (2^40 cells), where every cell is empty alike, so the
         // ring arithmetic cannot overflow.
-        const FAR: f32 = (1u64 << 40) as f32;
-        std::array::from_fn(|a| {
-            ((q[a] - self.lo[a]) * self.inv_cell)
-                .floor()
-                .clamp(-FAR, FAR) as i64
-        })
+        const FAR: i64 = 1 << 40;
+        std::array::from_fn(|a| floor_i64((q[a] - self.lo[a]) * self.inv_cell).clamp(-FAR, FAR))
     }
 
     /// The distance from `q` within which every point has been visited once rings 0..=ring
@@ -334,6 +330,14 @@ impl CellGrid {
             f(first, end);
         }
     }
+}
+
+/// `x.floor()` as an integer, saturating, NaN to 0. `f32::floor` is a libm call on baseline
+/// x86-64 (no SSE4.1): 2 % of the searches' time in perf.
+#[inline]
+fn floor_i64(x: f32) -> i64 {
+    let i = x as i64;
+    i.saturating_sub(i64::from((i as f32) > x))
 }
 
 #[inline]
@@ -422,6 +426,16 @@ mod tests {
             [4.75, 2.5, 6.0],
         ];
         check(pts, 0.5, &queries);
+    }
+
+    #[test]
+    fn floor_of_negative_huge_and_nan() {
+        for x in [-2.5f32, -1.0, -0.0, 0.0, 0.3, 7.0, 1e10, -1e10] {
+            assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
+        }
+        assert_eq!(floor_i64(f32::NAN), 0);
+        assert_eq!(floor_i64(f32::NEG_INFINITY), i64::MIN);
+        assert_eq!(floor_i64(f32::INFINITY), i64::MAX);
     }
 
     #[test]
