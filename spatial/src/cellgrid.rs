@@ -83,9 +83,7 @@ impl CellGrid {
             ((extent(a) * f64::from(inv_cell)).floor() + 1.0).min(MAX_CELLS_PER_AXIS) as i64
         });
         let grid_of = |p: &Point| -> [i64; 3] {
-            std::array::from_fn(|a| {
-                floor_i64((p[a] - lo[a]) * inv_cell).clamp(0, dims[a] - 1)
-            })
+            std::array::from_fn(|a| floor_i64((p[a] - lo[a]) * inv_cell).clamp(0, dims[a] - 1))
         };
         let mut keyed: Vec<(u64, Point)> = points
             .iter()
@@ -148,27 +146,34 @@ impl CellGrid {
         if k == 0 {
             return;
         }
-        let max_d2 = radius * radius;
+        // Candidates farther than this are of no use: the radius, then the k-th distance
+        // once k are known.
+        let mut limit_d2 = radius * radius;
         let centre = self.cell_of(q);
         for ring in self.rings(centre, radius) {
-            self.visit_shell(centre, ring, |first, end| {
+            self.visit_shell(q, centre, ring, limit_d2, |first, end| {
                 for (i, p) in (first..end).zip(&self.points[first as usize..end as usize]) {
                     let d2 = dist2(p, q);
-                    if d2 <= max_d2 {
+                    if d2 <= limit_d2 {
                         out.push(Neighbour::new(i, d2));
                     }
                 }
             });
+            if out.len() > k {
+                // Integer keys: several times cheaper to select on than (f32, u32) pairs.
+                out.select_nth_unstable(k - 1);
+                out.truncate(k);
+            }
             let covered = self.covered(q, centre, ring);
-            let sure = Neighbour::new(u32::MAX, covered * covered);
-            if covered >= radius || out.iter().filter(|&&n| n <= sure).count() >= k {
+            if covered >= radius {
                 break;
             }
-        }
-        if out.len() > k {
-            // Integer keys: several times cheaper to select on than (f32, u32) pairs.
-            out.select_nth_unstable(k - 1);
-            out.truncate(k);
+            if let Some(kth) = (out.len() == k).then(|| out.iter().max()).flatten() {
+                if kth.d2() <= covered * covered {
+                    break;
+                }
+                limit_d2 = kth.d2();
+            }
         }
     }
 
@@ -179,7 +184,8 @@ impl CellGrid {
         let max_d2 = radius * radius;
         let centre = self.cell_of(q);
         for ring in self.rings(centre, radius) {
-            self.visit_shell(centre, ring, |first, end| {
+            let limit_d2 = best.map_or(max_d2, |b| b.1);
+            self.visit_shell(q, centre, ring, limit_d2, |first, end| {
                 for (i, p) in (first..end).zip(&self.points[first as usize..end as usize]) {
                     let d2 = dist2(p, q);
                     let better = match best {
@@ -280,23 +286,59 @@ impl CellGrid {
     }
 
     /// Calls `f(first, end)` for the point ranges of the cells at Chebyshev distance `ring`
-    /// from `centre` (the whole block's outer shell; ring 0 is the centre cell).
-    fn visit_shell(&self, centre: [i64; 3], ring: i64, mut f: impl FnMut(u32, u32)) {
+    /// from `centre` (the whole block's outer shell; ring 0 is the centre cell) that come
+    /// within `sqrt(limit_d2)` of `q`: once k candidates are known, the far side of the next
+    /// ring is skipped (two thirds of the queries on the street pair need a second ring).
+    fn visit_shell(
+        &self,
+        q: &Point,
+        centre: [i64; 3],
+        ring: i64,
+        limit_d2: f32,
+        mut f: impl FnMut(u32, u32),
+    ) {
         let [nx, ny, nz] = self.dims;
         let [cx, cy, cz] = centre;
         let (z0, z1) = (cz - ring, cz + ring);
         if z1 < 0 || z0 >= nz {
             return;
         }
+        let q_max = q.iter().fold(0f32, |m, c| m.max(c.abs()));
+        let slack = self.slack + 1e-6 * q_max;
+        // Distance from q to a cell's interval along an axis, less the rounding slack.
+        let gap = |a: usize, i: i64| {
+            let low = self.lo[a] + i as f32 * self.cell;
+            ((low - q[a]).max(q[a] - (low + self.cell)) - slack).max(0.0)
+        };
+        let z_reach = |d2: f32| {
+            let dz = (limit_d2 - d2).sqrt() + slack;
+            (
+                floor_i64((q[2] - dz - self.lo[2]) * self.inv_cell),
+                floor_i64((q[2] + dz - self.lo[2]) * self.inv_cell),
+            )
+        };
         for x in (cx - ring).max(0)..=(cx + ring).min(nx - 1) {
             let x_face = (x - cx).abs() == ring;
+            let gx = gap(0, x);
+            let gx2 = gx * gx;
+            if gx2 > limit_d2 {
+                continue;
+            }
             for y in (cy - ring).max(0)..=(cy + ring).min(ny - 1) {
+                let gy = gap(1, y);
+                let gxy2 = gx2 + gy * gy;
+                if gxy2 > limit_d2 {
+                    continue;
+                }
+                let (zlo, zhi) = z_reach(gxy2);
                 let column = (x * ny + y) as usize;
                 if x_face || (y - cy).abs() == ring {
-                    self.visit_column(column, z0, z1, &mut f);
+                    self.visit_column(column, z0.max(zlo), z1.min(zhi), &mut f);
                 } else {
-                    self.visit_column(column, z0, z0, &mut f);
-                    if ring > 0 {
+                    if zlo <= z0 {
+                        self.visit_column(column, z0, z0, &mut f);
+                    }
+                    if ring > 0 && zhi >= z1 {
                         self.visit_column(column, z1, z1, &mut f);
                     }
                 }
