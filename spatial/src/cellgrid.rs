@@ -214,7 +214,8 @@ impl CellGrid {
             return self.nearest_within(q, radius);
         };
         let hint_d2 = dist2(h, q);
-        if !(hint_d2 <= radius * radius) {
+        // NaN distances (a NaN query) fall through to the plain search too.
+        if hint_d2.partial_cmp(&(radius * radius)).is_none_or(|o| o.is_gt()) {
             return self.nearest_within(q, radius);
         }
         let q_max = q.iter().fold(0f32, |m, c| m.max(c.abs()));
