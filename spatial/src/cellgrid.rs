@@ -215,7 +215,10 @@ impl CellGrid {
         };
         let hint_d2 = dist2(h, q);
         // NaN distances (a NaN query) fall through to the plain search too.
-        if hint_d2.partial_cmp(&(radius * radius)).is_none_or(|o| o.is_gt()) {
+        if hint_d2
+            .partial_cmp(&(radius * radius))
+            .is_none_or(|o| o.is_gt())
+        {
             return self.nearest_within(q, radius);
         }
         let q_max = q.iter().fold(0f32, |m, c| m.max(c.abs()));

@@ -1,6 +1,6 @@
 //! Points and the KD-tree index every stage queries: [`IndexedCloud`] owns a cloud and a
 //! kiddo `ImmutableKdTree` over it, built once and shared by difference detection,
-//! clustering, covariance estimation, G-ICP correspondence and the time guarantee.
+//! clustering and the time guarantee (G-ICP searches its own [`crate::cellgrid::CellGrid`]).
 
 use std::num::NonZero;
 

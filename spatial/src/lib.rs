@@ -11,8 +11,8 @@
 //!    [`ground`]: [`GroundGrid`] under the base map, so newly seen floor is not an object.
 //! 4. [`cluster`]: [`EuclideanClustering`] of the dynamic points; [`identify`]:
 //!    [`ProbeIdentifier`] picks the probe's cluster with the GNSS hint.
-//! 5. [`covariance`] and [`gicp`]: [`GicpCloud`] (downsampled, indexed, per-point
-//!    covariances) and [`Gicp::register`], whose [`Registration`] carries the transform,
+//! 5. [`covariance`] and [`gicp`]: [`GicpCloud`] (downsampled, in a [`cellgrid::CellGrid`]
+//!    for its exact k-NN and correspondence searches, per-point covariances) and [`Gicp::register`], whose [`Registration`] carries the transform,
 //!    its covariance, inliers, iterations, degeneracy and a [`PositionVerdict`].
 //! 6. [`timeguard`]: [`TimeSettings::evaluate_with_body`] over fixed frames at offsets
 //!    -k..+k, from mobile points and the probe's body ([`obox`]: [`OrientedBox`]).
