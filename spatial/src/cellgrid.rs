@@ -43,7 +43,8 @@ impl Neighbour {
 }
 
 /// Points sorted by (column, z cell); a column is an x, y cell of a dense table over the
-/// bounds (x-major, as the voxel grid's output, which then comes nearly sorted), its cells are the occupied z cells in ascending order.
+/// bounds (x-major, as the voxel grid's output, which then comes nearly sorted); its cells
+/// are the occupied z cells in ascending order.
 pub struct CellGrid {
     cell: f32,
     inv_cell: f32,
@@ -75,7 +76,11 @@ impl CellGrid {
         let extent = |a: usize| f64::from(hi[a]) - f64::from(lo[a]);
         let area = extent(0) * extent(1);
         let max_columns = (points.len() as f64 * COLUMNS_PER_POINT).max(MIN_COLUMNS);
-        let cell = f64::from(cell).max((area / max_columns).sqrt()) as f32;
+        // (ex / c + 1) (ey / c + 1) columns: each of the area and the edge terms within a
+        // third of the maximum.
+        let cell = f64::from(cell)
+            .max((3.0 * area / max_columns).sqrt())
+            .max(3.0 * (extent(0) + extent(1)) / max_columns) as f32;
         // Widened too where an axis would need more cells than the indices hold.
         let cell = (0..3).fold(cell, |c, a| c.max((extent(a) / MAX_CELLS_PER_AXIS) as f32));
         let inv_cell = 1.0 / cell;
@@ -136,6 +141,11 @@ impl CellGrid {
     /// The cell edge actually used (m): the one asked for or wider on a sparse wide cloud.
     pub fn cell(&self) -> f32 {
         self.cell
+    }
+
+    /// Columns of the dense table (x cells times y cells).
+    pub fn columns(&self) -> usize {
+        self.column_first.len() - 1
     }
 
     /// Up to `k` nearest points to `q` within `radius` (index, squared distance, `d2 <=
@@ -493,6 +503,12 @@ mod tests {
         let wide = vec![[0.0, 0.0, 0.0], [2000.0, 2000.0, 1.0], [1000.0, 3.0, 0.5]];
         let grid = CellGrid::new(wide.clone(), 0.01).unwrap();
         assert!(grid.cell() > 1.0);
+        assert!(grid.columns() <= 65_536, "{}", grid.columns());
+        // A 1000 km line at 1 mm cells: the column table stays bounded too.
+        let line = vec![[0.0, 0.0, 0.0], [1e6, 0.0, 0.0], [5e5, 0.0, 0.0]];
+        let grid = CellGrid::new(line.clone(), 0.001).unwrap();
+        assert!(grid.columns() <= 65_536, "{}", grid.columns());
+        check(line, 0.001, &[[4e5, 1.0, 0.0]]);
         check(wide, 0.01, &[[999.0, 2.0, 0.0], [f32::MAX, 0.0, 0.0]]);
         let g = CellGrid::new(vec![[1.0, 2.0, 3.0]], 1.0).unwrap();
         assert_eq!(g.nearest_within(&[f32::NAN, 0.0, 0.0], 10.0), None);
