@@ -150,7 +150,7 @@ impl CellGrid {
 
     /// Up to `k` nearest points to `q` within `radius` (index, squared distance, `d2 <=
     /// radius^2`) into `out` (cleared first), the same set as a KD-tree's: ties broken by the
-    /// lower index. Unordered. `radius` must be finite.
+    /// lower index. Unordered. An infinite `radius` may walk the whole grid.
     pub fn knn_within_into(&self, q: &Point, radius: f32, k: usize, out: &mut Vec<Neighbour>) {
         out.clear();
         if k == 0 {
@@ -188,7 +188,7 @@ impl CellGrid {
     }
 
     /// Nearest point to `q` within `radius`: (index, squared distance), the lower index on a
-    /// tie. `radius` must be finite.
+    /// tie. An infinite `radius` may walk the whole grid.
     pub fn nearest_within(&self, q: &Point, radius: f32) -> Option<(u32, f32)> {
         let mut best: Option<(u32, f32)> = None;
         let max_d2 = radius * radius;

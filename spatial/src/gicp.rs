@@ -58,8 +58,8 @@ impl GicpCloud {
             out
         };
         // A first guess of the cell; the grid is rebuilt when the sampled spacing calls for
-        // a cell off by more than 40 % (the search time is flat within that, measured on the
-        // street pair from 0.65 to 1.3 times the chosen cell).
+        // a cell outside 0.7-1.4 times it (the search time is flat within about that:
+        // measured on the street pair from 0.65 to 1.3 times the chosen cell).
         let provisional = if prep.voxel > 0.0 {
             PROVISIONAL_CELL_PER_VOXEL * prep.voxel
         } else {
