@@ -3,10 +3,12 @@
 //! and the local normal and planarity the time guarantee's feature measure uses.
 
 use std::num::NonZero;
+use std::sync::OnceLock;
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
+use crate::cellgrid::CellGrid;
 use crate::cloud::{IndexedCloud, Point};
 
 /// Eigenvalue given to the normal direction (the in-plane ones are 1); small_gicp's value.
@@ -52,29 +54,35 @@ pub fn local_shape(
     if scratch.len() < k.get() && hint_radius.is_finite() {
         cloud.knn_into(q, k, scratch);
     }
-    if scratch.len() < 3 {
-        return None;
-    }
+    shape_of(cloud.points(), q, scratch.iter().map(|n| n.0))
+}
+
+/// Shape of `neighbours` (indices into `points`) around `q`; `None` with fewer than 3.
+pub fn shape_of(
+    points: &[Point],
+    q: &Point,
+    neighbours: impl IntoIterator<Item = u32>,
+) -> Option<LocalShape> {
     // Relative to the query point: f32 coordinates far from the origin keep their precision.
     let o = Vector3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
     let mut sum = Vector3::zeros();
     let mut outer = Matrix3::zeros();
-    for &(j, _) in scratch.iter() {
-        let p = cloud.points().get(j as usize)?;
+    let mut count = 0usize;
+    for j in neighbours {
+        count += 1;
+        let p = points.get(j as usize)?;
         let d = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) - o;
         sum += d;
         outer += d * d.transpose();
     }
-    let n = scratch.len() as f64;
+    if count < 3 {
+        return None;
+    }
+    let n = count as f64;
     let mean = sum / n;
     let covariance = (outer - mean * mean.transpose() * n) / n;
-    let eig = SymmetricEigen::new(covariance);
-    // Sort the axes by eigenvalue, ascending.
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-    let eigenvalues = order.map(|i| eig.eigenvalues[i].max(0.0));
-    let eigenvectors =
-        Matrix3::from_columns(&order.map(|i| eig.eigenvectors.column(i).into_owned()));
+    let (eigenvalues, eigenvectors) = symmetric_eigen(&covariance);
+    let eigenvalues = eigenvalues.map(|l| l.max(0.0));
     let l1 = eigenvalues[2];
     let planarity = if l1 > 0.0 {
         (eigenvalues[1] - eigenvalues[0]) / l1
@@ -90,23 +98,93 @@ pub fn local_shape(
     })
 }
 
-/// Plane-regularised covariances of every point of `cloud` from its `k` neighbours; a
-/// point with fewer than 3 neighbours gets the identity (point-to-point). `hint_radius` as
-/// in [`local_shape`].
+/// Eigenvalues (ascending) and unit eigenvectors (columns, in that order) of a symmetric
+/// 3x3 matrix, by cyclic Jacobi rotations. Written here rather than nalgebra's
+/// `SymmetricEigen` because of a measurement: the general tridiagonal-QR path was 11-16 % of
+/// the G-ICP preprocessing on the street pair (perf, `benches/gicp.rs`); Jacobi on 3x3
+/// converges in a few sweeps of three rotations and is accurate for small eigenvalues too.
+fn symmetric_eigen(a: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
+    let mut m = *a;
+    let mut v = Matrix3::identity();
+    let scale = m.norm_squared();
+    for _ in 0..JACOBI_MAX_SWEEPS {
+        let off = m[(0, 1)].powi(2) + m[(0, 2)].powi(2) + m[(1, 2)].powi(2);
+        if off <= JACOBI_TOLERANCE * scale {
+            break;
+        }
+        for (p, q, r) in [(0, 1, 2), (0, 2, 1), (1, 2, 0)] {
+            let apq = m[(p, q)];
+            if apq == 0.0 {
+                continue;
+            }
+            let theta = (m[(q, q)] - m[(p, p)]) / (2.0 * apq);
+            // t = tan of the rotation angle, the smaller root; 1 / (2 theta) where theta^2
+            // would overflow.
+            let t = if theta.abs() > 1e150 {
+                0.5 / theta
+            } else {
+                let t = 1.0 / (theta.abs() + (theta * theta + 1.0).sqrt());
+                if theta < 0.0 { -t } else { t }
+            };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            m[(p, p)] -= t * apq;
+            m[(q, q)] += t * apq;
+            m[(p, q)] = 0.0;
+            m[(q, p)] = 0.0;
+            let (arp, arq) = (m[(r, p)], m[(r, q)]);
+            m[(r, p)] = c * arp - s * arq;
+            m[(p, r)] = m[(r, p)];
+            m[(r, q)] = s * arp + c * arq;
+            m[(q, r)] = m[(r, q)];
+            for row in 0..3 {
+                let (vp, vq) = (v[(row, p)], v[(row, q)]);
+                v[(row, p)] = c * vp - s * vq;
+                v[(row, q)] = s * vp + c * vq;
+            }
+        }
+    }
+    let diagonal = [m[(0, 0)], m[(1, 1)], m[(2, 2)]];
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| diagonal[a].total_cmp(&diagonal[b]));
+    (
+        order.map(|i| diagonal[i]),
+        Matrix3::from_columns(&order.map(|i| v.column(i).into_owned())),
+    )
+}
+
+/// Off-diagonal weight (sum of squares) below which the Jacobi sweeps stop, relative to the
+/// whole matrix's: about f64 precision on the off-diagonal elements.
+const JACOBI_TOLERANCE: f64 = 1e-32;
+/// Jacobi converges quadratically: 3x3 needs 3-5 sweeps; this bounds odd inputs (NaN).
+const JACOBI_MAX_SWEEPS: usize = 12;
+
+/// Plane-regularised covariances of every point of `grid` from its `k` neighbours; a
+/// point with fewer than 3 neighbours gets the identity (point-to-point). The neighbours
+/// are sought in `grid` within `hint_radius` (finite) and, for a point with fewer than k
+/// there, in a KD-tree of the same points without bound: the k nearest for any hint. The
+/// tree is built only when such a point exists (on a voxelised cloud, rarely).
 pub fn plane_covariances(
-    cloud: &IndexedCloud,
+    grid: &CellGrid,
     k: NonZero<usize>,
     hint_radius: f32,
 ) -> Vec<Matrix3<f64>> {
+    let tree: OnceLock<IndexedCloud> = OnceLock::new();
     // Each point on its own: the result is the same on any number of threads.
-    cloud
-        .points()
+    grid.points()
         .par_iter()
         .map_init(
-            || Vec::with_capacity(k.get()),
-            |scratch, p| {
-                local_shape(cloud, p, k, hint_radius, scratch)
-                    .map_or_else(Matrix3::identity, |s| s.regularised())
+            || (Vec::with_capacity(4 * k.get()), Vec::new()),
+            |(scratch, fallback), p| {
+                grid.knn_within_into(p, hint_radius, k.get(), scratch);
+                let shape = if scratch.len() < k.get() {
+                    let tree = tree.get_or_init(|| IndexedCloud::new(grid.points().to_vec()));
+                    tree.knn_into(p, k, fallback);
+                    shape_of(grid.points(), p, fallback.iter().map(|n| n.0))
+                } else {
+                    shape_of(grid.points(), p, scratch.iter().map(|n| n.index()))
+                };
+                shape.map_or_else(Matrix3::identity, |s| s.regularised())
             },
         )
         .collect()
@@ -137,11 +215,53 @@ mod tests {
         assert!(shape.normal.dot(&n).abs() > 0.9999);
         assert!(shape.planarity > 0.2, "{}", shape.planarity);
         assert!(shape.eigenvalues[0] < 1e-10);
-        let covs = plane_covariances(&cloud, k, 1.0);
-        let c = covs[210];
+        let grid = CellGrid::new(cloud.points().to_vec(), 0.2).unwrap();
+        let covs = plane_covariances(&grid, k, 1.0);
+        let i = grid
+            .points()
+            .iter()
+            .position(|p| *p == cloud.points()[210])
+            .unwrap();
+        let c = covs[i];
         assert!(((n.transpose() * c * n)[0] - PLANE_EPSILON).abs() < 1e-6);
         assert!(((u.transpose() * c * u)[0] - 1.0).abs() < 1e-6);
         assert!(((v.transpose() * c * v)[0] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn jacobi_eigen_decomposes_random_and_degenerate_matrices() {
+        let mut rng = crate::synthetic::Rng::new(3);
+        let mut cases: Vec<Matrix3<f64>> = (0..200)
+            .map(|_| {
+                let b = Matrix3::from_fn(|_, _| rng.normal());
+                b * b.transpose() * 10f64.powi((rng.uniform() * 8.0) as i32 - 6)
+            })
+            .collect();
+        let n = Vector3::new(0.3, -0.2, 0.9).normalize();
+        cases.extend([
+            Matrix3::zeros(),
+            Matrix3::identity(),
+            n * n.transpose(),
+            Matrix3::identity() - n * n.transpose() * (1.0 - 1e-9),
+            Matrix3::from_diagonal(&Vector3::new(3.0, 1.0, 2.0)),
+        ]);
+        for a in cases {
+            let (l, v) = symmetric_eigen(&a);
+            let reference = nalgebra::SymmetricEigen::new(a);
+            let mut expected: Vec<f64> = reference.eigenvalues.iter().copied().collect();
+            expected.sort_by(f64::total_cmp);
+            let scale = a.norm().max(f64::MIN_POSITIVE);
+            assert!(l[0] <= l[1] && l[1] <= l[2], "{l:?}");
+            for i in 0..3 {
+                assert!(
+                    (l[i] - expected[i]).abs() <= 1e-12 * scale,
+                    "{a} {l:?} {expected:?}"
+                );
+                let col = v.column(i);
+                assert!((a * col - col * l[i]).norm() <= 1e-12 * scale, "{a} {i}");
+            }
+            assert!((v.transpose() * v - Matrix3::identity()).norm() < 1e-12);
+        }
     }
 
     #[test]
@@ -153,6 +273,27 @@ mod tests {
         assert!(shape.planarity < 1e-9);
         let two = IndexedCloud::new(vec![[0.0; 3], [1.0, 0.0, 0.0]]);
         assert!(local_shape(&two, &[0.0; 3], k, 1.0, &mut s).is_none());
-        assert_eq!(plane_covariances(&two, k, 1.0)[0], Matrix3::identity());
+        let grid = CellGrid::new(two.points().to_vec(), 0.5).unwrap();
+        assert_eq!(plane_covariances(&grid, k, 1.0)[0], Matrix3::identity());
+    }
+
+    #[test]
+    fn points_short_of_k_neighbours_within_the_hint_get_the_unbounded_k_nearest() {
+        // A sparse, tilted random patch: a 0.15 m hint holds fewer than 10 neighbours.
+        let mut rng = crate::synthetic::Rng::new(5);
+        let pts: Vec<Point> = (0..300)
+            .map(|_| {
+                let (x, y) = (rng.uniform() * 4.0, rng.uniform() * 4.0);
+                [x as f32, y as f32, (0.3 * x + 0.1 * y) as f32]
+            })
+            .collect();
+        let grid = CellGrid::new(pts, 0.1).unwrap();
+        let k = NonZero::new(10).unwrap();
+        let hinted = plane_covariances(&grid, k, 0.15);
+        let unbounded = plane_covariances(&grid, k, 100.0);
+        for (a, b) in hinted.iter().zip(&unbounded) {
+            // The same neighbours, summed in another order.
+            assert!((a - b).norm() < 1e-9, "{a} {b}");
+        }
     }
 }

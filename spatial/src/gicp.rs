@@ -1,6 +1,6 @@
 //! G-ICP (Segal et al. 2009, as in small_gicp): plane-regularised per-point covariances,
-//! the distribution-to-distribution cost r^T (C_t + R C_s R^T)^-1 r over KD-tree
-//! correspondences within a maximum distance, Levenberg-Marquardt steps on SE(3). The result
+//! the distribution-to-distribution cost r^T (C_t + R C_s R^T)^-1 r over nearest-point
+//! correspondences within a maximum distance (found in the target's cell grid), Levenberg-Marquardt steps on SE(3). The result
 //! carries its diagnostics and the position guarantee's verdict.
 
 use std::num::NonZero;
@@ -9,7 +9,8 @@ use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
 use thiserror::Error;
 
-use crate::cloud::{IndexedCloud, Point};
+use crate::cellgrid::CellGrid;
+use crate::cloud::{Point, bounds};
 use crate::covariance::plane_covariances;
 pub use crate::degeneracy::{Degeneracy, Direction};
 use crate::degeneracy::{analyse_holding, pin_axis};
@@ -38,7 +39,7 @@ pub enum GicpError {
 
 /// A downsampled, indexed cloud with plane-regularised covariances: source or target.
 pub struct GicpCloud {
-    cloud: IndexedCloud,
+    grid: CellGrid,
     covs: Vec<Matrix3<f64>>,
 }
 
@@ -56,33 +57,89 @@ impl GicpCloud {
             grid.downsample(points, &mut out);
             out
         };
-        let cloud = IndexedCloud::new(pts);
-        if cloud.len() < k.get() {
+        // A first guess of the cell; the grid is rebuilt when the sampled spacing calls for
+        // a cell outside 0.7-1.4 times it (the search time is flat within about that:
+        // measured on the street pair from 0.65 to 1.3 times the chosen cell).
+        let provisional = if prep.voxel > 0.0 {
+            PROVISIONAL_CELL_PER_VOXEL * prep.voxel
+        } else {
+            typical_spacing(&pts)
+        };
+        let coarse = CellGrid::new(pts, provisional).ok_or(GicpError::TooFewPoints {
+            points: 0,
+            needed: k.get(),
+        })?;
+        if coarse.points().len() < k.get() {
             return Err(GicpError::TooFewPoints {
-                points: cloud.len(),
+                points: coarse.points().len(),
                 needed: k.get(),
             });
         }
-        // Eight leaves: k = 20 neighbours fit in it on a surface sampled sparser than one
-        // point per leaf (the street pair keeps 80 % of its points at 0.25 m).
-        let hint = if prep.voxel > 0.0 {
-            8.0 * prep.voxel
+        let cell = CELL_PER_KTH_DISTANCE * kth_distance(&coarse, k.get(), 64.0 * provisional);
+        let grid = if cell > 0.0 && !(0.7..1.4).contains(&(cell / coarse.cell())) {
+            CellGrid::new(coarse.points().to_vec(), cell).unwrap_or(coarse)
         } else {
-            f32::INFINITY
+            coarse
         };
-        let covs = plane_covariances(&cloud, k, hint);
-        Ok(Self { cloud, covs })
+        let covs = plane_covariances(&grid, k, GRID_SEARCH_CELLS * grid.cell());
+        Ok(Self { grid, covs })
     }
 
-    /// The prepared points and their KD-tree.
-    pub fn cloud(&self) -> &IndexedCloud {
-        &self.cloud
+    /// The prepared (downsampled, finite) points, in the grid's cell order.
+    pub fn points(&self) -> &[Point] {
+        self.grid.points()
     }
 
-    /// One regularised covariance per point of [`Self::cloud`].
+    /// One regularised covariance per point of [`Self::points`].
     pub fn covariances(&self) -> &[Matrix3<f64>] {
         &self.covs
     }
+}
+
+/// Grid cell edge per median k-th neighbour distance: the 3 x 3 x 3 cells around a point
+/// then usually hold its k neighbours (set on the street pair, `benches/gicp.rs`).
+const CELL_PER_KTH_DISTANCE: f32 = 0.8;
+
+/// The street pair's voxelised clouds (0.25 m) have their 20th neighbour at 1.3 m: a cell
+/// of four voxels.
+const PROVISIONAL_CELL_PER_VOXEL: f32 = 4.0;
+
+/// The covariances' grid search radius in cells; a point without k neighbours that close
+/// is searched in the KD-tree.
+const GRID_SEARCH_CELLS: f32 = 6.0;
+
+/// A first cell edge for a cloud of unknown sampling: the edge of a cube per point of its
+/// bounding box, as if the points filled it (surfaces are denser than that).
+fn typical_spacing(points: &[Point]) -> f32 {
+    let Some((lo, hi)) = bounds(points) else {
+        return 1.0;
+    };
+    let volume: f64 = (0..3)
+        .map(|a| (f64::from(hi[a]) - f64::from(lo[a])).max(1e-3))
+        .product();
+    ((volume / points.len().max(1) as f64).cbrt() as f32).max(1e-3)
+}
+
+/// Median distance to the k-th neighbour over up to 64 evenly spread points (searched
+/// within `radius`); 0 when none has k neighbours there.
+fn kth_distance(grid: &CellGrid, k: usize, radius: f32) -> f32 {
+    let points = grid.points();
+    let step = (points.len() / 64).max(1);
+    let mut scratch = Vec::new();
+    let mut kth: Vec<f32> = points
+        .iter()
+        .step_by(step)
+        .filter_map(|p| {
+            grid.knn_within_into(p, radius, k, &mut scratch);
+            (scratch.len() == k).then(|| scratch.iter().map(|n| n.d2()).fold(0.0, f32::max))
+        })
+        .collect();
+    if kth.is_empty() {
+        return 0.0;
+    }
+    let mid = kth.len() / 2;
+    kth.select_nth_unstable_by(mid, f32::total_cmp);
+    kth[mid].sqrt()
 }
 
 /// Registration and verdict settings.
@@ -224,11 +281,13 @@ impl Gicp {
             hold[d.axis()] = true;
         }
         let mut t = *initial;
-        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(source.cloud.len());
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(source.points().len());
         let mut lambda = 1e-6;
         let mut converged = false;
         let mut iterations = 0;
-        let mut lin = self.linearise(target, source, &t, &mut pairs);
+        // The previous correspondence of each source point, to start its search from.
+        let mut hints = vec![NO_HINT; source.points().len()];
+        let mut lin = self.linearise(target, source, &t, &mut pairs, &mut hints);
         lin.hold(&hold);
         for _ in 0..self.max_iterations {
             iterations += 1;
@@ -260,10 +319,10 @@ impl Gicp {
                 converged = true;
                 break;
             }
-            lin = self.linearise(target, source, &t, &mut pairs);
+            lin = self.linearise(target, source, &t, &mut pairs, &mut hints);
             lin.hold(&hold);
         }
-        self.result(t, &lin, source.cloud.len(), iterations, converged, &hold)
+        self.result(t, &lin, source.points().len(), iterations, converged, &hold)
     }
 
     fn result(
@@ -322,23 +381,31 @@ impl Gicp {
         source: &GicpCloud,
         t: &Isometry3<f64>,
         pairs: &mut Vec<(u32, u32)>,
+        hints: &mut [u32],
     ) -> Linearised {
         pairs.clear();
-        let points = source.cloud.points();
-        let blocks: Vec<Block> = if target.cloud.is_empty() {
+        let points = source.points();
+        let blocks: Vec<Block> = if target.points().is_empty() {
             Vec::new()
         } else {
             points
                 .par_chunks(BLOCK)
                 .zip(source.covs.par_chunks(BLOCK))
+                .zip(hints.par_chunks(BLOCK))
                 .enumerate()
-                .map(|(k, (p, c))| self.linearise_block(target, t, k * BLOCK, p, c))
+                .map(|(k, ((p, c), h))| self.linearise_block(target, t, k * BLOCK, p, c, h))
                 .collect()
         };
         let mut acc = Sums::default();
         for block in &blocks {
             acc.add(&block.sums);
             pairs.extend_from_slice(&block.pairs);
+        }
+        hints.fill(NO_HINT);
+        for &(i, j) in pairs.iter() {
+            if let Some(h) = hints.get_mut(i as usize) {
+                *h = j;
+            }
         }
         let Sums {
             h_rr,
@@ -385,30 +452,30 @@ impl Gicp {
         first: usize,
         points: &[Point],
         covs: &[Matrix3<f64>],
+        hints: &[u32],
     ) -> Block {
         let r = t.rotation.to_rotation_matrix().into_inner();
         let tr = t.translation.vector;
-        let max_sq = (self.max_correspondence * self.max_correspondence) as f32;
+        let max_distance = self.max_correspondence as f32;
         let rt = r.transpose();
         // Blocks of H and b. In the source frame J = R [[p]x, -I], so with
         // M' = R^T M R = (R^T C_t R + C_s)^-1 and r' = R^T r the blocks are [p]x^T M' [p]x,
         // -[p]x^T M', M' and [p]x^T M' r', -M' r': a third fewer flops than the 3x6 form.
         let mut s = Sums::default();
         let mut pairs = Vec::with_capacity(points.len());
-        for (i, (p, cs)) in points.iter().zip(covs).enumerate() {
+        for (i, ((p, cs), &hint)) in points.iter().zip(covs).zip(hints).enumerate() {
             let ps = to_vec(p);
             let q = r * ps + tr;
             let query = [q.x as f32, q.y as f32, q.z as f32];
-            let Some((j, d2)) = target.cloud.nearest(&query) else {
-                break;
-            };
-            if d2 > max_sq {
+            let Some((j, _)) = target
+                .grid
+                .nearest_within_hinted(&query, max_distance, hint)
+            else {
                 continue;
-            }
-            let (Some(pt), Some(ct)) = (
-                target.cloud.points().get(j as usize),
-                target.covs.get(j as usize),
-            ) else {
+            };
+            let (Some(pt), Some(ct)) =
+                (target.points().get(j as usize), target.covs.get(j as usize))
+            else {
                 continue;
             };
             let Some((m, res)) = source_frame_terms(&r, &rt, &q, pt, cs, ct) else {
@@ -446,9 +513,9 @@ impl Gicp {
             let mut error = 0.0;
             for &(i, j) in block {
                 let (Some(ps), Some(cs), Some(pt), Some(ct)) = (
-                    source.cloud.points().get(i as usize),
+                    source.points().get(i as usize),
                     source.covs.get(i as usize),
-                    target.cloud.points().get(j as usize),
+                    target.points().get(j as usize),
                     target.covs.get(j as usize),
                 ) else {
                     continue;
@@ -465,6 +532,9 @@ impl Gicp {
         errors.iter().sum()
     }
 }
+
+/// No previous correspondence (see [`CellGrid::nearest_within_hinted`]).
+const NO_HINT: u32 = u32::MAX;
 
 /// Source points per block of the parallel linearisation: a few hundred microseconds of
 /// work, enough to keep the scheduling cost small, and 20-50 blocks for a roadside frame.
