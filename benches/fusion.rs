@@ -13,7 +13,7 @@ static ALLOCATOR: twinfuse::alloc::LineAligned = twinfuse::alloc::LineAligned;
 use std::hint::black_box;
 
 use criterion::measurement::Measurement;
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use twinfuse::fuse::fill::{EdgeAwareFill, FillConfig, FillMethod, PaperFill};
 use twinfuse::fuse::frame::{FusedFrame, mask};
 use twinfuse::fuse::merge::OrganizedMerger;
@@ -92,8 +92,19 @@ fn small(c: &mut Criterion<ThreadCpuTime>) {
     let (merger, set) = setup_beams(4);
     let mut out = merger.new_frame();
     let mut g = c.benchmark_group("fusion_8x1024_cpu");
+    merge_and_fills(&mut g, &merger, &set, &mut out);
+    g.finish();
+}
+
+/// The merge alone and the one-pass merge + fill with each method, into `out`.
+fn merge_and_fills<M: Measurement>(
+    g: &mut BenchmarkGroup<'_, M>,
+    merger: &OrganizedMerger,
+    set: &SyncedSet,
+    out: &mut FusedFrame,
+) {
     g.bench_function("merge", |b| {
-        b.iter(|| merger.merge_into(black_box(&set), &mut out).expect("merge"))
+        b.iter(|| merger.merge_into(black_box(set), out).expect("merge"))
     });
     for (name, method) in [
         ("merge_paper_fill", FillMethod::Paper),
@@ -106,12 +117,11 @@ fn small(c: &mut Criterion<ThreadCpuTime>) {
         g.bench_function(name, |b| {
             b.iter(|| {
                 merger
-                    .merge_fill_into(black_box(&set), &fill, &mut out)
+                    .merge_fill_into(black_box(set), &fill, out)
                     .expect("merge + fill")
             })
         });
     }
-    g.finish();
 }
 
 fn bench_fusion<M: Measurement>(c: &mut Criterion<M>, group: &str) {
@@ -132,25 +142,7 @@ fn bench_fusion<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     g.bench_function("memcpy_frame", |b| {
         b.iter(|| copy_frame(black_box(&src), &mut out))
     });
-    g.bench_function("merge", |b| {
-        b.iter(|| merger.merge_into(black_box(&set), &mut out).expect("merge"))
-    });
-    for (name, method) in [
-        ("merge_paper_fill", FillMethod::Paper),
-        ("merge_edge_aware_fill", FillMethod::EdgeAware),
-    ] {
-        let fill = FillConfig {
-            method,
-            ..FillConfig::default()
-        };
-        g.bench_function(name, |b| {
-            b.iter(|| {
-                merger
-                    .merge_fill_into(black_box(&set), &fill, &mut out)
-                    .expect("merge + fill")
-            })
-        });
-    }
+    merge_and_fills(&mut g, &merger, &set, &mut out);
     g.bench_function("merge_then_paper_fill", |b| {
         b.iter(|| {
             merger.merge_into(black_box(&set), &mut out).expect("merge");
