@@ -11,6 +11,13 @@ use crate::truth::SensorTruth;
 /// TAI - UTC (since 2017); host clocks run on UTC, sensors on PTP run on TAI.
 pub const TAI_MINUS_UTC_NS: i64 = 37_000_000_000;
 
+/// The host's UTC clock, ns since the Unix epoch (0 before it): what live outputs pace by.
+pub fn host_unix_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
 /// How a datagram travels from a sensor to the host that records or receives it.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NetworkModel {

@@ -13,7 +13,7 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
 use twinfuse_livox::{
@@ -23,6 +23,7 @@ use twinfuse_livox::{
 };
 
 use crate::scene::{Ray, Scene};
+use crate::sensor::host_unix_ns;
 pub use pattern::{Fov, POINT_INTERVAL_NS, ScanPattern};
 pub use playback::Playback;
 
@@ -273,9 +274,7 @@ impl Device {
             Request::SampleControl(on) => {
                 if on && !self.sampling {
                     self.started = Instant::now();
-                    self.ptp_epoch_ns = SystemTime::now()
-                        .duration_since(SystemTime::UNIX_EPOCH)
-                        .map_or(0, |d| d.as_nanos() as u64);
+                    self.ptp_epoch_ns = u64::try_from(host_unix_ns()).unwrap_or(0);
                     self.next_sample = 0;
                     self.next_imu = 0;
                     // A device sends only what it samples after the start.
@@ -283,7 +282,7 @@ impl Device {
                         .cfg
                         .playback
                         .as_ref()
-                        .map_or(0, |p| p.first_due_from(unix_now_ns()));
+                        .map_or(0, |p| p.first_due_from(host_unix_ns()));
                 }
                 self.sampling = on && self.session.is_some();
                 Reply::SampleControl(ok)
@@ -420,7 +419,7 @@ impl Device {
         let Some(playback) = self.cfg.playback.clone() else {
             return;
         };
-        let now = unix_now_ns();
+        let now = host_unix_ns();
         let mut sent = 0;
         while sent < PLAYBACK_PER_TICK
             && let Some((due, payload)) = playback.get(self.next_recorded)
@@ -435,10 +434,4 @@ impl Device {
             });
         }
     }
-}
-
-fn unix_now_ns() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
 }

@@ -4,9 +4,10 @@
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::sync_channel;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use crate::config::SimConfig;
+use crate::sensor::host_unix_ns;
 use crate::simulation::Simulation;
 use crate::{SimError, SimPacket};
 
@@ -127,7 +128,7 @@ impl LiveStreamer {
     ) -> Result<LiveReport, SimError> {
         let mut report = LiveReport::default();
         let start = Instant::now();
-        let mut t0: Option<i64> = self.anchored.then(host_clock_ns);
+        let mut t0: Option<i64> = self.anchored.then(host_unix_ns);
         for p in packets {
             if stop.load(Ordering::Relaxed) {
                 report.stopped = true;
@@ -168,13 +169,6 @@ impl LiveStreamer {
         report.wall_s = start.elapsed().as_secs_f64();
         Ok(report)
     }
-}
-
-/// The host's UTC clock, ns since the Unix epoch.
-fn host_clock_ns() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as i64)
 }
 
 /// 127.0.0.1 at each sensor's own metadata port: what a daemon on this host listens to.

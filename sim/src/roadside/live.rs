@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use serialport::{SerialPort, TTYPort};
 use twinfuse_livox::DeviceType;
@@ -19,17 +19,14 @@ use super::timeline::SerialTimeline;
 use crate::SimError;
 use crate::livox::{EmulatorStamps, EmulatorTruth, LivoxEmulator, LivoxEmulatorConfig, Playback};
 use crate::scene::Scene;
-use crate::sensor::TAI_MINUS_UTC_NS;
+use crate::sensor::{TAI_MINUS_UTC_NS, host_unix_ns};
 
 /// A chunk written this long after it was due counts as late.
 const LATE_NS: i64 = 20_000_000;
 
 /// The host clock on TAI, ns.
 pub fn host_tai_ns() -> i64 {
-    let unix = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX));
-    unix + TAI_MINUS_UTC_NS
+    host_unix_ns() + TAI_MINUS_UTC_NS
 }
 
 /// One serial device: a pty whose slave is reachable at a stable path (the daemon's
@@ -143,7 +140,7 @@ impl SerialPlayer {
     }
 }
 
-/// Where the emulated devices announce themselves, and the serial logs to play.
+/// Where the emulated Livox devices announce themselves.
 pub struct LiveTargets {
     /// The host's Livox broadcast ports: fixed AVIA, probe HORIZON.
     pub fixed_broadcast_to: SocketAddr,
