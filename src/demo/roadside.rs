@@ -79,35 +79,39 @@ pub fn run_roadside_live(
 
     let path = dir.join(twinfuse_sim::roadside::CONFIG_FILE);
     let cfg = live_config(&path, dir)?;
+    // The devices are the ones the config's [roadside] section names.
+    let invalid = |key: &str, message: String| RoadsideLiveError::Config {
+        path: path.clone(),
+        source: ConfigError::Invalid {
+            path: path.clone(),
+            key: key.into(),
+            message,
+        },
+    };
+    let Some(roles) = &cfg.roadside else {
+        return Err(invalid("roadside", "missing".into()));
+    };
     let link = |name: &str| {
         cfg.serial
             .iter()
             .find(|s| s.name == name)
             .map(|s| s.path.clone())
+            .ok_or_else(|| invalid("serial", format!("no port named {name:?}")))
     };
-    let (Some(gnss_link), Some(ahrs_link)) = (link("gnss"), link("ahrs")) else {
-        return Err(RoadsideLiveError::Config {
-            source: ConfigError::Invalid {
-                path: path.clone(),
-                key: "serial".into(),
-                message: "the scenario config names no gnss and ahrs ports".into(),
-            },
-            path,
-        });
-    };
-    let gnss = SerialPlayer::open(&gnss_link)?;
-    let ahrs = SerialPlayer::open(&ahrs_link)?;
+    let gnss = SerialPlayer::open(&link(&roles.gnss)?)?;
+    let ahrs = SerialPlayer::open(&link(&roles.ahrs)?)?;
     let setups = load_sensors(&cfg, true).map_err(DemoError::Build)?;
     let live = start_live(&cfg, setups).map_err(DemoError::Live)?;
-    let port = |name: &str| {
+    let broadcast_to = |name: &str| {
         live.livox_links
             .iter()
             .find(|l| l.0 == name)
-            .map_or(0, |l| l.1.broadcast)
+            .map(|l| loopback(l.1.broadcast))
+            .ok_or_else(|| invalid("sensor", format!("no Livox sensor named {name:?}")))
     };
     let targets = LiveTargets {
-        fixed_broadcast_to: loopback(port("fixed")),
-        probe_broadcast_to: loopback(port("probe")),
+        fixed_broadcast_to: broadcast_to(&roles.fixed)?,
+        probe_broadcast_to: broadcast_to(&roles.probe)?,
     };
     let player = LivePlayer::start(dir, &generated, &targets, gnss, ahrs)?;
     let end = start + (opts.seconds * 1e9) as i64;
