@@ -4,7 +4,6 @@
 //! have about one point per leaf, as the seed paper interpolates before registering.
 
 use std::collections::HashSet;
-
 use std::num::NonZero;
 
 use nalgebra::Vector3;
@@ -22,7 +21,7 @@ const PLANE_TOLERANCE: f32 = 0.1;
 const MIN_NORMAL_COSINE: f32 = 0.966;
 
 /// Normals come from this many neighbours in the fine cloud.
-const NORMAL_NEIGHBOURS: usize = 20;
+const NORMAL_NEIGHBOURS: NonZero<usize> = NonZero::new(20).unwrap();
 
 /// Points to add to `target` (sampled finer than `leaf` where it is dense): one
 /// representative per leaf voxel (its first point); on every segment between two
@@ -31,9 +30,7 @@ const NORMAL_NEIGHBOURS: usize = 20;
 /// In point order, so the result does not depend on threads or hashing.
 pub fn interpolate(target: &IndexedCloud, leaf: f32) -> Vec<Point> {
     let points = target.points();
-    let Some(k) = NonZero::new(NORMAL_NEIGHBOURS) else {
-        return Vec::new();
-    };
+    let k = NORMAL_NEIGHBOURS;
     if !(leaf.is_finite() && leaf > 0.0) {
         return Vec::new();
     }

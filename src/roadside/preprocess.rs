@@ -123,8 +123,7 @@ impl BaseMapState {
                 s.source_prep.voxel,
             ));
         }
-        let target = GicpCloud::new(&points, &s.target_prep);
-        match target {
+        match GicpCloud::new(&points, &s.target_prep) {
             Ok(target) => {
                 // 1 m cells, filled 5 cells into what the map never saw: a 1.6 m body seen
                 // from a 4 m mast shadows floor up to a few metres behind it.
