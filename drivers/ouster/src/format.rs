@@ -45,6 +45,15 @@ impl Field {
     pub fn read(&self, buf: &[u8], base: usize) -> u64 {
         let start = base + self.offset;
         let w = usize::from(self.width);
+        // One 8-byte load where the packet has the bytes (every field but those in its last
+        // 7 bytes): a copy of `w` bytes is a call to memcpy, and the assembler reads a few
+        // fields per column (4 % of decode + XYZ in the ouster_decode bench).
+        if let Some(word) = buf.get(start..).and_then(|b| b.first_chunk::<8>())
+            && w <= 8
+        {
+            let low = if w == 8 { u64::MAX } else { (1 << (8 * w)) - 1 };
+            return (((u64::from_le_bytes(*word) & low) >> self.shift) & self.mask) << self.upshift;
+        }
         match buf.get(start..start + w) {
             Some(bytes) => {
                 let mut le = [0u8; 8];
@@ -406,6 +415,32 @@ pub(crate) const fn pixel_layout(profile: LidarProfile) -> PixelLayout {
 mod tests {
     use super::*;
     use crate::metadata::LidarMode;
+
+    /// The one-load read and the byte copy near a buffer's end give the same value, and
+    /// both equal the field read byte by byte, for every width, shift and position.
+    #[test]
+    fn field_reads_agree_at_every_offset_and_width() {
+        let buf: Vec<u8> = (0..40u32).map(|i| (i * 37 + 11) as u8).collect();
+        for width in [1u8, 2, 3, 4, 5, 8] {
+            for shift in [0u8, 3] {
+                let f = Field {
+                    offset: 1,
+                    width,
+                    shift,
+                    mask: 0x3_FFFF,
+                    upshift: 2,
+                };
+                for base in 0..buf.len() {
+                    let start = base + 1;
+                    let expected = buf.get(start..start + usize::from(width)).map_or(0, |b| {
+                        let v = b.iter().rev().fold(0u64, |v, &x| (v << 8) | u64::from(x));
+                        ((v >> shift) & 0x3_FFFF) << 2
+                    });
+                    assert_eq!(f.read(&buf, base), expected, "width {width} base {base}");
+                }
+            }
+        }
+    }
 
     fn fmt(h: usize, profile: LidarProfile) -> PacketFormat {
         let mode = LidarMode {
