@@ -7,21 +7,37 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
+use crate::cellgrid::CellGrid;
 use crate::cloud::{IndexedCloud, Point};
 use crate::pcd::{self, PcdError};
 use crate::voxel::VoxelGrid;
 
-/// The static background: voxel centroids in a KD-tree.
+/// Cell edge (m) of the map's [`CellGrid`]: about the radii of the tests that query it
+/// (0.2-0.3 m by default), so a query looks at the 3 x 3 x 3 cells around it at most.
+const GRID_CELL_M: f32 = 0.25;
+
+/// The static background: voxel centroids in a KD-tree, and in a cell grid for the
+/// nearest-within tests that every frame runs on every point.
 pub struct BaseMap {
     cloud: IndexedCloud,
+    /// `None` for a map without a finite point.
+    grid: Option<CellGrid>,
 }
 
 impl BaseMap {
     /// A map from points taken as static as they are (e.g. a survey).
     pub fn from_points(points: Vec<Point>) -> Self {
-        Self {
-            cloud: IndexedCloud::new(points),
-        }
+        let cloud = IndexedCloud::new(points);
+        let grid = CellGrid::new(cloud.points().to_vec(), GRID_CELL_M);
+        Self { cloud, grid }
+    }
+
+    /// True when a map point lies within `radius` of `q`: the KD-tree's answer, from the
+    /// cell grid, which stops at the first point found. kiddo's bounded search allocates a
+    /// heap per query; in the roadside bench it was three quarters of the cleaning step.
+    #[inline]
+    pub fn has_point_within(&self, q: &Point, radius: f32) -> bool {
+        self.grid.as_ref().is_some_and(|g| g.any_within(q, radius))
     }
 
     /// A map loaded from a PCD file (x, y, z in the map frame).
@@ -169,7 +185,7 @@ impl DifferenceDetector {
             .map(|p| {
                 p.iter()
                     .all(|c| c.is_finite())
-                    .then(|| map.cloud.nearest_within(p, self.radius).is_some())
+                    .then(|| map.has_point_within(p, self.radius))
             })
             .collect();
         for (i, s) in seen.iter().enumerate() {

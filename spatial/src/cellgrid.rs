@@ -257,6 +257,27 @@ impl CellGrid {
         Some(best)
     }
 
+    /// True when some point lies within `radius` of `q`. Stops at the first one found, so a
+    /// query on a surface usually ends in its own cell, where [`Self::nearest_within`] must
+    /// also search the ring around it for a nearer point.
+    pub fn any_within(&self, q: &Point, radius: f32) -> bool {
+        let max_d2 = radius * radius;
+        let centre = self.cell_of(q);
+        let mut found = false;
+        for ring in self.rings(centre, radius) {
+            self.visit_shell(q, centre, ring, max_d2, |first, end| {
+                found = found
+                    || self.points[first as usize..end as usize]
+                        .iter()
+                        .any(|p| dist2(p, q) <= max_d2);
+            });
+            if found || self.covered(q, centre, ring) >= radius {
+                break;
+            }
+        }
+        found
+    }
+
     /// The rings around `centre` worth visiting for points within `radius`: from the first
     /// that reaches the grid to the one that holds the whole radius or the whole grid.
     fn rings(&self, centre: [i64; 3], radius: f32) -> std::ops::RangeInclusive<i64> {
@@ -439,6 +460,11 @@ mod tests {
                 );
                 let nearest = grid.nearest_within(q, radius).map(|(i, d)| (d, i));
                 assert_eq!(nearest, brute(&pts, q, radius, 1).first().copied(), "{q:?}");
+                assert_eq!(
+                    grid.any_within(q, radius),
+                    nearest.is_some(),
+                    "{q:?} r {radius}"
+                );
                 for hint in [0, 17, pts.len() as u32 / 2, u32::MAX] {
                     let hinted = grid.nearest_within_hinted(q, radius, hint);
                     assert_eq!(hinted.map(|(i, d)| (d, i)), nearest, "{q:?} hint {hint}");
@@ -513,5 +539,8 @@ mod tests {
         let g = CellGrid::new(vec![[1.0, 2.0, 3.0]], 1.0).unwrap();
         assert_eq!(g.nearest_within(&[f32::NAN, 0.0, 0.0], 10.0), None);
         assert_eq!(g.nearest_within(&[f32::INFINITY, 0.0, 0.0], 10.0), None);
+        assert!(!g.any_within(&[f32::NAN, 0.0, 0.0], 10.0));
+        assert!(!g.any_within(&[1.0, 2.0, 3.0], f32::NAN));
+        assert!(g.any_within(&[1.0, 2.0, 3.0], 0.0));
     }
 }

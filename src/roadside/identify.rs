@@ -178,27 +178,20 @@ pub fn clean(
     transform_into(initial, levelled, &mut in_map);
     out.clear();
     let (mut dropped, mut unseen) = (0, 0);
-    // Both tests below only ask whether the map is within their radius: a search bounded by
-    // the larger stops early for the points the fixed scanner never saw, often half of them.
-    let reach = if s.coverage_m > 0.0 {
-        s.dynamic_radius_m.max(s.coverage_m)
-    } else {
-        s.dynamic_radius_m
-    };
-    // The searches on rayon's pool, the result in point order.
+    // The searches on rayon's pool, the result in point order. Both tests only ask whether
+    // the map is within their radius, and a map point within the smaller radius is within
+    // the larger.
     let class: Vec<(bool, bool)> = in_map
         .par_iter()
         .map(|q| {
-            let near_map = map
-                .cloud()
-                .nearest_within(q, reach)
-                .map(|(_, d2)| d2.sqrt());
-            let moving = dynamic.nearest_within(q, s.clean_radius_m).is_some()
-                && near_map.is_none_or(|d| d > s.dynamic_radius_m);
+            let near = map.has_point_within(q, s.dynamic_radius_m);
+            let moving = !near && dynamic.nearest_within(q, s.clean_radius_m).is_some();
             // Why: a mobile point beyond the fixed scanner's view (outside its field, in a
             // shadow) can only pair with the edge of what it saw, and the in-plane part of
             // those pairs drags the registration along the floor towards that edge.
-            let outside = s.coverage_m > 0.0 && near_map.is_none_or(|d| d > s.coverage_m);
+            let outside = s.coverage_m > 0.0
+                && !(near && s.coverage_m >= s.dynamic_radius_m)
+                && !map.has_point_within(q, s.coverage_m);
             (moving, outside)
         })
         .collect();

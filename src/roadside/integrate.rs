@@ -30,7 +30,7 @@ pub fn integrate(
     let mut dynamic = Vec::new();
     let on_base: Vec<bool> = registered
         .par_iter()
-        .map(|p| base.cloud().nearest_within(p, static_radius).is_some())
+        .map(|p| base.has_point_within(p, static_radius))
         .collect();
     for (p, &on_base) in registered.iter().zip(&on_base) {
         let v = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) + origin;
