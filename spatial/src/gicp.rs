@@ -97,8 +97,11 @@ impl GicpCloud {
 }
 
 /// Grid cell edge per median k-th neighbour distance: the 3 x 3 x 3 cells around a point
-/// then usually hold its k neighbours (set on the street pair, `benches/gicp.rs`).
-const CELL_PER_KTH_DISTANCE: f32 = 0.8;
+/// then usually hold its k neighbours. The street pair (`benches/gicp.rs`) keeps its first
+/// 1 m grid from 0.8 to 1.3 alike; a Livox frame at 0.1 m leaves (`benches/roadside.rs`,
+/// 20th neighbour at 0.6 m) took 61 ms of CPU to prepare with a 0.4 m cell (0.8: the
+/// first grid kept) and 44 ms with 0.6 m (1.0), 42 ms from 1.1 up.
+const CELL_PER_KTH_DISTANCE: f32 = 1.0;
 
 /// The street pair's voxelised clouds (0.25 m) have their 20th neighbour at 1.3 m: a cell
 /// of four voxels.
