@@ -1,6 +1,6 @@
-//! [`CellGrid`]: the points of a G-ICP cloud sorted into cubic cells, for the exact k-nearest
-//! search of the covariances and the nearest-within search of the correspondences. Rings of
-//! cells are searched until the k-th distance is inside the searched block.
+//! [`CellGrid`]: the points of a cloud sorted into cubic cells, for G-ICP's exact k-nearest
+//! search (covariances) and nearest-within search (correspondences), and for the base map's
+//! within-radius tests. Rings of cells are searched until the answer is inside the block.
 //!
 //! Written here rather than using kiddo because of a measurement: on the street pair
 //! (`benches/gicp.rs`, one thread) kiddo 5's `nearest_n_within` allocates a heap per query and
