@@ -1,7 +1,8 @@
 //! G-ICP (Segal et al. 2009, as in small_gicp): plane-regularised per-point covariances,
 //! the distribution-to-distribution cost r^T (C_t + R C_s R^T)^-1 r over nearest-point
-//! correspondences within a maximum distance (found in the target's cell grid), Levenberg-Marquardt steps on SE(3). The result
-//! carries its diagnostics and the position guarantee's verdict.
+//! correspondences within a maximum distance (found in the target's cell grid),
+//! Levenberg-Marquardt steps on SE(3). The result carries its diagnostics and the position
+//! guarantee's verdict.
 
 use std::num::NonZero;
 

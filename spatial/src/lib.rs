@@ -6,14 +6,15 @@
 //!
 //! 1. [`cloud`]: [`Point`] and [`IndexedCloud`] (points + kiddo KD-tree), shared by all below.
 //! 2. [`voxel`]: [`VoxelGrid`] downsampling (centroid per voxel).
-//! 3. [`basemap`]: [`BaseMapBuilder`] / [`BaseMap`] and [`DifferenceDetector`] (dynamic
-//!    points of a fixed frame).
+//! 3. [`basemap`]: [`BaseMapBuilder`] / [`BaseMap`] (its within-radius tests on a
+//!    [`cellgrid::CellGrid`]) and [`DifferenceDetector`] (dynamic points of a fixed frame).
 //!    [`ground`]: [`GroundGrid`] under the base map, so newly seen floor is not an object.
 //! 4. [`cluster`]: [`EuclideanClustering`] of the dynamic points; [`identify`]:
 //!    [`ProbeIdentifier`] picks the probe's cluster with the GNSS hint.
 //! 5. [`covariance`] and [`gicp`]: [`GicpCloud`] (downsampled, in a [`cellgrid::CellGrid`]
-//!    for its exact k-NN and correspondence searches, per-point covariances) and [`Gicp::register`], whose [`Registration`] carries the transform,
-//!    its covariance, inliers, iterations, degeneracy and a [`PositionVerdict`].
+//!    for its exact k-NN and correspondence searches, per-point covariances) and
+//!    [`Gicp::register`], whose [`Registration`] carries the transform, its covariance,
+//!    inliers, iterations, degeneracy and a [`PositionVerdict`].
 //! 6. [`timeguard`]: [`TimeSettings::evaluate_with_body`] over fixed frames at offsets
 //!    -k..+k, from mobile points and the probe's body ([`obox`]: [`OrientedBox`]).
 //! 7. [`pcd`]: read and write PCD v0.7; [`synthetic`]: reproducible scenes for tests and
