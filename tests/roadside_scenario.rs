@@ -228,4 +228,17 @@ fn on_the_south_straight_the_guarantees_meet_the_accuracy_goals() {
     let r = &e["residual_registration_m"];
     assert!(r["mean"].as_f64().unwrap() <= 0.03, "{e}");
     assert!(r["max"].as_f64().unwrap() <= 0.06, "{e}");
+    // Where the probe saw too little floor and the fixed scanner not its roof, the height
+    // came from the floor the base map surveyed (6 frames on this run), and those
+    // guarantees are among the ones checked above.
+    let records = std::fs::read_to_string(dir.path().join("out/roadside/guarantee.jsonl")).unwrap();
+    let from_floor = records
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|r| r["height_from"] == "floor" && r["position_guaranteed"] == true)
+        .count();
+    assert!(
+        from_floor >= 3,
+        "{from_floor} guarantees with the height from the floor"
+    );
 }

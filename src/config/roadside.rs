@@ -186,6 +186,13 @@ pub struct RoadsideConfig {
     /// leaves that open (little floor in the probe's view). 0: never.
     #[serde(default = "default_body_top_sigma")]
     pub body_top_sigma_m: f64,
+    /// How well the floor the base map surveyed gives the vehicle's height (one sigma,
+    /// metres): the bottom of the body box (`vehicle_size_m` centred at
+    /// `body_centre_in_vehicle_m`) stands on it, up to tyres, suspension and the floor's
+    /// unevenness. It stands in for the registration's height when the scene leaves that
+    /// open and the fixed scanner did not see the roof. 0: never.
+    #[serde(default = "default_ground_contact_sigma")]
+    pub ground_contact_sigma_m: f64,
     /// Centre of the vehicle body in the vehicle frame (where the identified centroid is
     /// put for the initial alignment).
     #[serde(default)]
@@ -249,6 +256,9 @@ fn default_dynamic_radius() -> f32 {
 }
 fn default_body_top_sigma() -> f64 {
     0.02
+}
+fn default_ground_contact_sigma() -> f64 {
+    0.03
 }
 fn default_body_across_sigma() -> f64 {
     0.0
@@ -422,6 +432,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     positive(f64::from(r.dynamic_radius_m), "dynamic_radius_m")?;
     non_negative(r.body_across_sigma_m, "body_across_sigma_m")?;
     non_negative(r.body_top_sigma_m, "body_top_sigma_m")?;
+    non_negative(r.ground_contact_sigma_m, "ground_contact_sigma_m")?;
     non_negative(f64::from(r.ground_clearance_m), "ground_clearance_m")?;
     positive(f64::from(r.max_range_m), "max_range_m")?;
     positive(f64::from(r.cluster_tolerance_m), "cluster_tolerance_m")?;

@@ -107,9 +107,13 @@ pub struct GuaranteeRecord {
     pub weakest_direction: Option<String>,
     /// Directions the scene left open that the fixed scanner's view of the body gave
     /// instead ("TranslationY": across the track from its side, with `body_across_sigma_m`;
-    /// "TranslationZ": height from its roof, with `body_top_sigma_m`).
+    /// "TranslationZ": height from its roof, with `body_top_sigma_m`, or from the surveyed
+    /// floor under it, with `ground_contact_sigma_m`; `height_from` says which).
     #[serde(default)]
     pub held_from_fixed_view: Vec<String>,
+    /// "roof" or "floor" when the height was held.
+    #[serde(default)]
+    pub height_from: Option<String>,
     pub gicp_iterations: Option<usize>,
     pub position_guaranteed: bool,
     pub position_reason: Option<String>,

@@ -4,7 +4,7 @@
 
 use nalgebra::{Isometry3, Matrix3, Matrix3x6, Point3, UnitQuaternion};
 use twinfuse_spatial::gicp::{Direction, PositionReason};
-use twinfuse_spatial::{GicpCloud, Point, PositionVerdict, Registration};
+use twinfuse_spatial::{BaseMap, GicpCloud, GroundGrid, Point, PositionVerdict, Registration};
 
 use super::identify::InitialAlignment;
 use super::preprocess::ReadyMap;
@@ -22,6 +22,8 @@ pub struct Registered {
     /// Directions (levelled vehicle frame) taken from the fixed scanner's view of the body
     /// and held while the mobile cloud fixed the rest.
     pub held_from_fixed_view: Vec<String>,
+    /// Where a held height came from: the body's `roof`, or the `floor` it stands on.
+    pub height_from: Option<&'static str>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -34,7 +36,8 @@ pub enum RegisterError {
 /// direction open that the fixed scanner measures on the body itself, the registration is
 /// run again with that direction held at the fixed scanner's value: across the track from
 /// the body's side (walls along the track leave the probe free to slide), the height from
-/// its roof (little floor in the probe's view). The levelled frame's y axis is the
+/// its roof (little floor in the probe's view), or else from the floor under the body, which
+/// the base map surveyed and the wheels stand on. The levelled frame's y axis is the
 /// vehicle's across-track axis and its z axis is up, so both are axes of the perturbation.
 /// The other directions must be constrained by the scene.
 pub fn register(
@@ -48,6 +51,8 @@ pub fn register(
     let mut start = initial.map_t_levelled;
     let mut reg = s.gicp.register(&map.target, &source, &start);
     let mut held: Vec<Direction> = Vec::new();
+    let mut height_from = None;
+    let mut height_sigma = s.body_top_sigma_m;
     // At most one re-run per measurable direction.
     for _ in 0..2 {
         let PositionVerdict::NotGuaranteed(PositionReason::Degenerate { direction, .. }) =
@@ -57,11 +62,26 @@ pub fn register(
         };
         match direction {
             Direction::TranslationY if s.body_across_sigma_m > 0.0 => {}
-            Direction::TranslationZ if s.body_top_sigma_m > 0.0 => {
-                let Some(z) = initial.vehicle_z_from_roof else {
+            Direction::TranslationZ => {
+                let roof = initial
+                    .vehicle_z_from_roof
+                    .filter(|_| s.body_top_sigma_m > 0.0)
+                    .map(|z| (z, "roof", s.body_top_sigma_m));
+                let floor = || {
+                    let at = start.translation.vector;
+                    let ground = map
+                        .ground
+                        .as_ref()
+                        .filter(|_| s.ground_contact_sigma_m > 0.0)?;
+                    let z = floor_height(&map.map, ground, [at.x, at.y])?;
+                    Some((z - s.vehicle_bottom_m, "floor", s.ground_contact_sigma_m))
+                };
+                let Some((z, from, sigma)) = roof.or_else(floor) else {
                     break;
                 };
                 start.translation.vector.z = z;
+                height_from = Some(from);
+                height_sigma = sigma;
             }
             _ => break,
         }
@@ -88,7 +108,7 @@ pub fn register(
         for d in &held {
             let (axis, sigma) = match d {
                 Direction::TranslationY => (nalgebra::Vector3::y(), s.body_across_sigma_m),
-                _ => (nalgebra::Vector3::z(), s.body_top_sigma_m),
+                _ => (nalgebra::Vector3::z(), height_sigma),
             };
             let a = map_t_levelled.rotation * axis;
             cov += a * a.transpose() * sigma.powi(2);
@@ -97,6 +117,7 @@ pub fn register(
     });
     Ok(Registered {
         held_from_fixed_view: held.iter().map(|d| format!("{d:?}")).collect(),
+        height_from,
         reg,
         map_t_lidar,
         map_t_levelled,
@@ -104,6 +125,85 @@ pub fn register(
     })
 }
 
+/// Base-map points within this horizontal distance of the vehicle reference (the body's
+/// half-length and a little) are floor under the body when they lie less than
+/// [`FLOOR_BAND_M`] above the ground grid's height.
+const FLOOR_RADIUS_M: f32 = 2.0;
+const FLOOR_BAND_M: f32 = 0.15;
+/// Fewer floor points than this say too little about the floor's height. Why so few: the
+/// median of 10 points with the Livox's 2 cm range noise is good to about 1 cm, well inside
+/// `ground_contact_sigma_m`, and 20 m from the fixed scanner 10-16 floor points lie within
+/// 1.5 m of the body.
+const FLOOR_MIN_POINTS: usize = 10;
+
+/// Height of the floor around `xy`: the median height of the base map's floor points
+/// there. Why the median of the points and not the ground grid's cell: the grid keeps the
+/// lowest point of a 1 m cell, centimetres of range noise below the floor. `None` where the
+/// map has too little floor.
+pub fn floor_height(map: &BaseMap, ground: &GroundGrid, xy: [f64; 2]) -> Option<f64> {
+    let (x, y) = (xy[0] as f32, xy[1] as f32);
+    let lowest = ground.height_at(x, y)?;
+    let cloud = map.cloud();
+    let mut near = Vec::new();
+    cloud.within_into(&[x, y, lowest], FLOOR_RADIUS_M, &mut near);
+    let points = cloud.points();
+    let mut heights: Vec<f32> = near
+        .iter()
+        .filter_map(|&i| points.get(i as usize))
+        .filter(|p| p[2] - lowest < FLOOR_BAND_M)
+        .filter(|p| (p[0] - x).hypot(p[1] - y) <= FLOOR_RADIUS_M)
+        .map(|p| p[2])
+        .collect();
+    if heights.len() < FLOOR_MIN_POINTS {
+        return None;
+    }
+    let mid = heights.len() / 2;
+    let (_, median, _) = heights.select_nth_unstable_by(mid, f32::total_cmp);
+    Some(f64::from(*median))
+}
+
 fn skew(w: &nalgebra::Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A floor at 0.4 m with +-2 cm of noise on a 10 cm lattice, one point 6 cm low (the
+    /// grid's lowest), and a 0.5 m planter at (1, 0).
+    fn site(spacing: f32) -> (BaseMap, GroundGrid) {
+        let mut points = Vec::new();
+        let n = (6.0 / spacing) as i32;
+        for i in -n..=n {
+            for j in -n..=n {
+                let (x, y) = (i as f32 * spacing, j as f32 * spacing);
+                let noise = 0.02 * ((i * 7 + j * 13).rem_euclid(5) as f32 - 2.0) / 2.0;
+                points.push([x, y, 0.4 + noise]);
+            }
+        }
+        points.push([0.05, 0.05, 0.34]);
+        for k in 0..50 {
+            points.push([1.0 + 0.01 * k as f32, 0.0, 0.5 + 0.01 * k as f32]);
+        }
+        let ground = GroundGrid::new(&points, 1.0, 5).unwrap();
+        (BaseMap::from_points(points), ground)
+    }
+
+    #[test]
+    fn the_floor_is_the_median_of_the_floor_points_not_the_lowest_or_the_objects() {
+        let (map, ground) = site(0.1);
+        let z = floor_height(&map, &ground, [0.0, 0.0]).unwrap();
+        assert!(ground.height_at(0.0, 0.0).is_some_and(|g| g < 0.35));
+        assert!((z - 0.4).abs() < 0.005, "{z}");
+        // Beyond the map's ground grid there is no floor to stand on.
+        assert_eq!(floor_height(&map, &ground, [40.0, 0.0]), None);
+    }
+
+    #[test]
+    fn too_little_floor_gives_no_height() {
+        // 2 m spacing: at most 9 lattice points within 2 m of the centre.
+        let (map, ground) = site(2.0);
+        assert_eq!(floor_height(&map, &ground, [0.0, 0.0]), None);
+    }
 }

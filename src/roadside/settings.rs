@@ -111,6 +111,12 @@ pub struct StageSettings {
     pub body_top_sigma_m: f64,
     /// Height of the roof above the vehicle reference (body centre + half the height).
     pub vehicle_top_m: f64,
+    /// Sigma of the vehicle's height from the floor its wheels stand on, when it stands in
+    /// for the registration's height and the roof was not seen (0: never).
+    pub ground_contact_sigma_m: f64,
+    /// Height of the body box's bottom, where the wheels touch the floor, in the vehicle
+    /// frame (body centre - half the height).
+    pub vehicle_bottom_m: f64,
     /// Mobile points farther than this from the base map are not registered (0: all are).
     pub coverage_m: f32,
     /// A mobile point within this of a dynamic fixed point, and not within
@@ -235,6 +241,8 @@ impl StageSettings {
             max_shift_m: cfg.gicp.max_shift_m,
             body_top_sigma_m: cfg.body_top_sigma_m,
             vehicle_top_m: cfg.body_centre_in_vehicle_m[2] + f64::from(h) / 2.0,
+            ground_contact_sigma_m: cfg.ground_contact_sigma_m,
+            vehicle_bottom_m: cfg.body_centre_in_vehicle_m[2] - f64::from(h) / 2.0,
             coverage_m: cfg.gicp.coverage_m,
             // The initial alignment is off by up to a metre (the fixed scanner sees one side
             // of the vehicle), so "near a moving object" needs that much slack.
