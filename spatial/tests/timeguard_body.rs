@@ -144,27 +144,35 @@ fn a_moving_body_seen_from_the_corner_gives_the_sub_frame_offset() {
 }
 
 #[test]
-fn a_body_of_few_points_is_left_out() {
+fn a_body_of_little_weight_is_left_out() {
     let probe = Probe::from_origin(20.0, M_PER_FRAME);
-    // 5 points/m^2 instead of 100: the same faces, a few hundred points in the window.
-    let frames = sampled_frames(&probe, CORNER, 5.0);
+    // 1 point/m^2 instead of 100: the same faces, a few dozen points in the window.
+    let frames = sampled_frames(&probe, CORNER, 1.0);
     let g = evaluate(&frames, probe.body(0.3, [0.0; 3]));
-    let required = TimeSettings::default().min_body_points;
+    let required = TimeSettings::default().min_body_weight;
+    let weight = g.heading_normal.unwrap() * g.body_points as f64;
+    assert!(g.body_points > 0 && weight < required, "{weight}");
+    let TimeVerdict::NotGuaranteed(TimeReason::TooLittleBody {
+        weight: w,
+        required: r,
+    }) = g.verdict
+    else {
+        panic!("{:?}", g.verdict);
+    };
+    assert!((w - weight).abs() < 1e-9 && r == required, "{w} {r}");
+    // Left out of the curve, the body still checks the position: it fits its box at one of
+    // the window's frames, and a box 0.3 m off across the track does not fit.
+    let max = TimeSettings::default().max_body_rmse;
+    assert!(g.body_rmse.is_some_and(|r| r < max), "{:?}", g.body_rmse);
+    let off = evaluate(&frames, probe.body(0.3, [0.0, 0.3, 0.0]));
     assert!(
-        g.body_points > 0 && g.body_points < required,
-        "{}",
-        g.body_points
-    );
-    assert_eq!(
-        g.verdict,
-        TimeVerdict::NotGuaranteed(TimeReason::TooFewBodyPoints {
-            points: g.body_points,
-            required
-        })
+        off.body_rmse.is_some_and(|r| r > max),
+        "{:?}",
+        off.body_rmse
     );
     // The same window at full density is guaranteed (the first test): only the count differs.
     let dense = evaluate(&fixed_frames(&probe, CORNER), probe.body(0.3, [0.0; 3]));
-    assert!(dense.body_points >= required);
+    assert!(dense.heading_normal.unwrap() * dense.body_points as f64 >= required);
     assert_eq!(dense.verdict, TimeVerdict::Guaranteed);
 }
 

@@ -221,9 +221,9 @@ pub struct RoadsideConfig {
     #[serde(default = "default_time_heading_normal")]
     pub time_min_heading_normal: f64,
     /// The body enters the time guarantee when the window's fixed frames hold at least this
-    /// many of its points.
-    #[serde(default = "default_time_body_points")]
-    pub time_min_body_points: usize,
+    /// much of it facing its heading: the sum over its points of (face normal . heading)^2.
+    #[serde(default = "default_time_body_weight")]
+    pub time_min_body_weight: f64,
     /// The body's RMSE at the best offset at most this (m), or the time is not guaranteed.
     #[serde(default = "default_time_body_rmse")]
     pub time_max_body_rmse_m: f64,
@@ -299,8 +299,8 @@ fn default_time_body_gate() -> f32 {
 fn default_time_heading_normal() -> f64 {
     twinfuse_spatial::TimeSettings::default().min_heading_normal
 }
-fn default_time_body_points() -> usize {
-    twinfuse_spatial::TimeSettings::default().min_body_points
+fn default_time_body_weight() -> f64 {
+    twinfuse_spatial::TimeSettings::default().min_body_weight
 }
 fn default_time_body_rmse() -> f64 {
     twinfuse_spatial::TimeSettings::default().max_body_rmse
@@ -488,6 +488,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     if !(0.0..=1.0).contains(&r.time_min_heading_normal) {
         return Err((key("time_min_heading_normal"), "must be in 0..=1".into()));
     }
+    non_negative(r.time_min_body_weight, "time_min_body_weight")?;
     non_negative(r.time_position_sigma_m, "time_position_sigma_m")?;
     non_negative(r.time_sigma_floor_ms, "time_sigma_floor_ms")?;
     positive(r.mobile_clock_sigma_ms, "mobile_clock_sigma_ms")?;

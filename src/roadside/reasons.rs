@@ -54,9 +54,10 @@ pub fn time(v: &TimeVerdict) -> Option<String> {
             "body feature-poor along its heading: mean (normal . heading)^2 {heading_normal:.3} \
              < {required}, and no mobile point near a moving object"
         ),
-        TimeReason::TooFewBodyPoints { points, required } => format!(
-            "too few body points in the window: {points} < {required}, and no mobile point \
-             near a moving object"
+        TimeReason::TooLittleBody { weight, required } => format!(
+            "too little of the body faces its heading in the window: weight {weight:.0} < \
+             {required} (body points x mean (normal . heading)^2), and no mobile point near a \
+             moving object"
         ),
         TimeReason::SourcesDisagree {
             body_frames,

@@ -207,7 +207,7 @@ impl StageSettings {
             min_isotropy: cfg.time_min_isotropy,
             body_gate: cfg.time_body_gate_m,
             min_heading_normal: cfg.time_min_heading_normal,
-            min_body_points: cfg.time_min_body_points,
+            min_body_weight: cfg.time_min_body_weight,
             max_body_rmse: cfg.time_max_body_rmse_m,
             ..TimeSettings::default()
         };

@@ -59,9 +59,12 @@ pub struct TimeSettings {
     /// Body feature test: mean over the window's body points of (face normal . heading)^2
     /// at least this, or the body is left out of the curve.
     pub min_heading_normal: f64,
-    /// Body points over the window's frames at least this, or the body is left out of the
-    /// curve: the minimum of a few hundred points scattered more than their statistics say.
-    pub min_body_points: usize,
+    /// Body weight over the window's frames at least this, or the body is left out of the
+    /// curve: the sum over its points of (face normal . heading)^2, each point counted by how
+    /// much of the body's motion along its heading it sees. Why not a point count: a few
+    /// hundred points on the body's sides (parallel to its motion) put the minimum tens of
+    /// milliseconds off, as many on its front or back do not.
+    pub min_body_weight: f64,
     /// Body fit: RMSE (m) of the body points at the best offset at most this, or the
     /// registered pose disagrees with where the fixed scanner saw the body.
     pub max_body_rmse: f64,
@@ -78,10 +81,11 @@ impl Default for TimeSettings {
             feature_samples: 2000,
             body_gate: 1.0,
             min_heading_normal: 0.05,
-            // On the roadside scenario, bodies of 200-320 points over five frames (the far
-            // end of the loop) gave time errors up to 3.3 of their sigmas (2 of 19 false);
-            // from 350 points up none was beyond 0.9 sigma.
-            min_body_points: 400,
+            // On the roadside scenario (seeds 1-3 and a lap, 229 time estimates), bodies of
+            // weight 18-73 (200-320 points seen from the side at the east turn) gave errors up
+            // to 3.5 of their sigmas and 56 ms; from 74 up (144-3 329 points) none was beyond
+            // 0.95 sigma. Bodies of 400 points or more weighed at least 141.
+            min_body_weight: 100.0,
             // About a frame's travel at 1.5 m/s: a body seen where the box is lies within
             // noise and one frame's smear of its faces.
             // Three times the AVIA's 2 cm range noise. On the roadside scenario bodies where
@@ -124,9 +128,10 @@ pub enum TimeReason {
     /// heading (the body's displacement along its motion, which is what shows the time, is
     /// barely seen), and no mobile point was in the overlap to go on without it.
     FeaturePoorAlongHeading { heading_normal: f64, required: f64 },
-    /// The fixed frames of the window hold too few body points to show the time, and no
-    /// mobile point was in the overlap to go on without them.
-    TooFewBodyPoints { points: usize, required: usize },
+    /// The fixed frames of the window hold too little of the body facing its heading
+    /// (`min_body_weight`) to show the time, and no mobile point was in the overlap to go on
+    /// without it.
+    TooLittleBody { weight: f64, required: f64 },
     /// At the best offset the body points lie farther from the body box than a body seen
     /// where the registration put it would: the position and the fixed scanner disagree.
     BodyMisfit { rmse: f64, required: f64 },
@@ -170,7 +175,8 @@ pub struct TimeGuarantee {
     /// normals over the overlap (1 = normals in all directions, 0 = none along some axis).
     /// 0 when no mobile point was in the overlap.
     pub isotropy: f64,
-    /// RMSE (m) of the body points at the best offset, when the body entered the curve.
+    /// RMSE (m) of the body points at the best offset when the body entered the curve;
+    /// when it was left out, the smallest over the window's frames (the position check).
     pub body_rmse: Option<f64>,
     /// Mean over the window's body points of (face normal . heading)^2; `None` without
     /// body points. Below `min_heading_normal` the body is left out of the curve.
@@ -226,16 +232,11 @@ impl TimeSettings {
             .map(|&o| body.map_or_else(BodyScore::default, |b| self.body_score(b, o)))
             .collect();
         let body_points: usize = body_scores.iter().map(|s| s.sums.n).sum();
-        let heading_normal = (body_points > 0).then(|| {
-            body_scores
-                .iter()
-                .map(|s| s.heading_normal_sum)
-                .sum::<f64>()
-                / body_points as f64
-        });
+        let body_weight: f64 = body_scores.iter().map(|s| s.heading_normal_sum).sum();
+        let heading_normal = (body_points > 0).then(|| body_weight / body_points as f64);
         // A body that cannot show the time is left out, so passers-by may still.
         let body_poor = heading_normal.is_some_and(|h| h < self.min_heading_normal);
-        let body_sparse = body_points > 0 && body_points < self.min_body_points;
+        let body_sparse = body_points > 0 && body_weight < self.min_body_weight;
         let body_out = body_poor || body_sparse;
         let mut curve = Vec::with_capacity(offsets.len());
         let mut candidates = Vec::with_capacity(offsets.len());
@@ -293,9 +294,9 @@ impl TimeSettings {
                     heading_normal: h,
                     required: self.min_heading_normal,
                 },
-                (Some(_), Some(_)) if body_sparse => TimeReason::TooFewBodyPoints {
-                    points: body_points,
-                    required: self.min_body_points,
+                (Some(_), Some(_)) if body_sparse => TimeReason::TooLittleBody {
+                    weight: body_weight,
+                    required: self.min_body_weight,
                 },
                 (Some(_), _) => TimeReason::NoBodyPoints {
                     gate: self.body_gate,
@@ -303,6 +304,12 @@ impl TimeSettings {
                 (None, _) => TimeReason::NoOverlap,
             }),
         };
+        let rmse = |s: &BodyScore| (s.sums.n > 0).then(|| (s.sums.sum / s.sums.n as f64).sqrt());
+        // A body left out of the curve still checks the position: it must fit its box at
+        // one of the window's frames.
+        if body_out {
+            out.body_rmse = body_scores.iter().filter_map(rmse).min_by(f64::total_cmp);
+        }
         let Some(fit) = curve::analyse(&curve) else {
             return out;
         };
@@ -310,11 +317,13 @@ impl TimeSettings {
         out.ratio = fit.ratio;
         out.offset_frames = fit.offset_frames();
         out.offset_sigma_frames = fit.sigma_frames;
-        out.body_rmse = offsets
-            .iter()
-            .zip(&body_scores)
-            .find(|(o, s)| **o == fit.best && s.sums.n > 0 && !body_out)
-            .map(|(_, s)| (s.sums.sum / s.sums.n as f64).sqrt());
+        if !body_out {
+            out.body_rmse = offsets
+                .iter()
+                .zip(&body_scores)
+                .find(|(o, _)| **o == fit.best)
+                .and_then(|(_, s)| rmse(s));
+        }
         let best_cloud = frames
             .iter()
             .find(|f| f.offset == fit.best)
