@@ -1,7 +1,9 @@
 //! Probe-vehicle identification: among the dynamic clusters, the one within a gate of the
 //! position hint (the GNSS fix with the lever arm applied by the caller) whose oriented size
 //! fits the vehicle's. Its centroid is the candidate; the hint only selects, and is never
-//! returned, so a wrong fix gives "not identified", not a made-up position.
+//! returned, so a wrong fix gives "not identified", not a made-up position. A body the
+//! clustering split in parts (sparse far from the scanner) is taken whole when the parts
+//! together still have the vehicle's size.
 
 use thiserror::Error;
 
@@ -40,11 +42,14 @@ pub struct ProbeIdentifier {
 }
 
 /// The identified probe.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Identified {
-    /// Index into the clusters given to [`ProbeIdentifier::identify`].
-    pub cluster: usize,
-    /// The probe position candidate: the cluster's centroid.
+    /// Indices into the clusters given to [`ProbeIdentifier::identify`] of the probe's parts,
+    /// ascending (one, unless the clustering split the body).
+    pub parts: Vec<usize>,
+    /// The probe's points: the part, or the union of the parts.
+    pub body: Cluster,
+    /// The probe position candidate: the body's centroid.
     pub position: [f64; 3],
     /// Horizontal distance from the hint to the candidate.
     pub distance_to_hint: f64,
@@ -68,7 +73,10 @@ pub enum NotIdentified {
         /// Length, width, height of the in-gate cluster nearest the hint.
         nearest_size: [f32; 3],
     },
-    #[error("{candidates} clusters within the gate have the probe's size")]
+    #[error(
+        "{candidates} clusters within the gate have the probe's size, and together they are \
+         larger than it"
+    )]
     Ambiguous { candidates: usize },
 }
 
@@ -85,8 +93,7 @@ impl ProbeIdentifier {
         }
         let mut nearest = f64::INFINITY;
         let mut within_gate = 0;
-        let mut found: Option<Identified> = None;
-        let mut candidates = 0;
+        let mut candidates: Vec<usize> = Vec::new();
         let mut nearest_in_gate = (f64::INFINITY, [0f32; 3]);
         for (i, c) in clusters.iter().enumerate() {
             let d = (c.centroid[0] - hint[0]).hypot(c.centroid[1] - hint[1]);
@@ -99,31 +106,84 @@ impl ProbeIdentifier {
             if d < nearest_in_gate.0 {
                 nearest_in_gate = (d, size);
             }
-            let fits = self.size.length.contains(size[0])
-                && self.size.width.contains(size[1])
-                && self.size.height.contains(size[2]);
-            if fits {
-                candidates += 1;
-                found = Some(Identified {
-                    cluster: i,
-                    position: c.centroid,
-                    distance_to_hint: d,
-                    size,
-                });
+            if self.fits(size) {
+                candidates.push(i);
             }
         }
-        match (found, candidates) {
-            (Some(f), 1) => Ok(f),
-            (Some(_), n) => Err(NotIdentified::Ambiguous { candidates: n }),
-            (None, _) if within_gate == 0 => Err(NotIdentified::NoneWithinGate {
+        match candidates.as_slice() {
+            [] if within_gate == 0 => Err(NotIdentified::NoneWithinGate {
                 gate: self.gate,
                 nearest,
             }),
-            (None, _) => Err(NotIdentified::NoneOfExpectedSize {
+            [] => Err(NotIdentified::NoneOfExpectedSize {
                 within_gate,
                 nearest_size: nearest_in_gate.1,
             }),
+            &[i] => Ok(self.identified(vec![i], clusters[i].clone(), points, hint)),
+            parts => {
+                let body = union(parts.iter().map(|&i| &clusters[i]), points);
+                let id = self.identified(parts.to_vec(), body, points, hint);
+                if self.fits(id.size) {
+                    Ok(id)
+                } else {
+                    Err(NotIdentified::Ambiguous {
+                        candidates: parts.len(),
+                    })
+                }
+            }
         }
+    }
+
+    fn fits(&self, size: [f32; 3]) -> bool {
+        self.size.length.contains(size[0])
+            && self.size.width.contains(size[1])
+            && self.size.height.contains(size[2])
+    }
+
+    fn identified(
+        &self,
+        parts: Vec<usize>,
+        body: Cluster,
+        points: &[Point],
+        hint: [f64; 3],
+    ) -> Identified {
+        let c = body.centroid;
+        Identified {
+            parts,
+            position: c,
+            distance_to_hint: (c[0] - hint[0]).hypot(c[1] - hint[1]),
+            size: oriented_size(&body, points),
+            body,
+        }
+    }
+}
+
+/// One cluster of the points of `parts`, its centroid over all of them.
+fn union<'a>(parts: impl Iterator<Item = &'a Cluster>, points: &[Point]) -> Cluster {
+    let mut indices: Vec<u32> = Vec::new();
+    let (mut min, mut max) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    for c in parts {
+        indices.extend(&c.indices);
+        for k in 0..3 {
+            min[k] = min[k].min(c.min[k]);
+            max[k] = max[k].max(c.max[k]);
+        }
+    }
+    indices.sort_unstable();
+    let mut sum = [0f64; 3];
+    let mut n = 0usize;
+    for p in indices.iter().filter_map(|&i| points.get(i as usize)) {
+        for k in 0..3 {
+            sum[k] += f64::from(p[k]);
+        }
+        n += 1;
+    }
+    let centroid = sum.map(|v| v / n.max(1) as f64);
+    Cluster {
+        indices,
+        centroid,
+        min,
+        max,
     }
 }
 
@@ -262,5 +322,26 @@ mod tests {
             id.identify(&cl, &two, [0.0, 1.5, 0.0]),
             Err(NotIdentified::Ambiguous { candidates: 2 })
         );
+    }
+
+    #[test]
+    fn a_body_split_in_two_is_identified_whole() {
+        // The car's points with a 0.5 m gap across its middle: two clusters, each of the
+        // probe's size by the lower bounds, together the car.
+        let pts: Vec<Point> = car([10.0, 5.0], 0.0)
+            .into_iter()
+            .filter(|p| (p[0] - 10.0).abs() > 0.25)
+            .collect();
+        let cl = clusters(&pts);
+        assert_eq!(cl.len(), 2);
+        // Each half is 1.9 m long: a face-on body's length bound admits it.
+        let mut identifier = identifier();
+        identifier.size.length.min = 1.5;
+        let id = identifier.identify(&cl, &pts, [10.5, 5.5, 1.0]).unwrap();
+        assert_eq!(id.parts, vec![0, 1]);
+        assert_eq!(id.body.len(), pts.len());
+        assert!((id.position[0] - 10.0).abs() < 0.05 && (id.position[1] - 5.0).abs() < 0.05);
+        assert!((id.size[0] - 4.4).abs() < 0.05, "{:?}", id.size);
+        assert!((id.distance_to_hint - 0.5f64.hypot(0.5)).abs() < 0.05);
     }
 }

@@ -56,25 +56,18 @@ pub fn identify_and_align(
     let yaw_only = map_t_levelled(Vector3::zeros(), map_yaw);
     let centre = yaw_only * nalgebra::Point3::from(s.body_centre);
     let scanner = s.map_t_fixed.translation.vector;
-    let body = clusters
-        .get(id.cluster)
-        .map_or([identified.x, identified.y], |c| {
-            body_from_faces(
-                c,
-                dynamic,
-                map_yaw,
-                [scanner.x, scanner.y],
-                [s.vehicle_size_m[0], s.vehicle_size_m[1]],
-            )
-        });
+    let body = body_from_faces(
+        &id.body,
+        dynamic,
+        map_yaw,
+        [scanner.x, scanner.y],
+        [s.vehicle_size_m[0], s.vehicle_size_m[1]],
+    );
     // Horizontal position from the identification; height from the GNSS hint, because the
     // fixed scanner sees the body's upper sides and its centroid says little about where
     // the vehicle reference is vertically. G-ICP refines both.
     let position = Vector3::new(body[0] - centre.x, body[1] - centre.y, hint_local.z);
-    let vehicle_z_from_roof = clusters
-        .get(id.cluster)
-        .and_then(|c| roof_height(c, dynamic))
-        .map(|roof| roof - s.vehicle_top_m);
+    let vehicle_z_from_roof = roof_height(&id.body, dynamic).map(|roof| roof - s.vehicle_top_m);
     Ok(InitialAlignment {
         vehicle_z_from_roof,
         identified,
