@@ -185,6 +185,24 @@ fn street_pose_and_clock_offset_are_recovered_and_guaranteed() {
 }
 
 #[test]
+fn a_position_whose_stated_sigma_is_too_large_is_not_guaranteed() {
+    // The street frames are guaranteed with sigmas of millimetres (the test above); a bound
+    // below them refuses the same registrations, names the sigma, and integrates nothing.
+    let mut r = roadside();
+    r.gicp.max_position_sigma_m = 1e-5;
+    let Run { records, stage, .. } = run(&r, RoadsideScene::street, 2);
+    assert_eq!(records.len(), 2);
+    for rec in &records {
+        assert!(!rec.position_guaranteed && !rec.guaranteed, "{rec:#?}");
+        let why = rec.position_reason.as_deref().unwrap();
+        assert!(why.starts_with("the stated position sigma "), "{why}");
+        assert!(rec.position_sigma_m.is_some());
+    }
+    assert_eq!(stage.stats.guaranteed, 0);
+    assert_eq!(stage.map().static_voxels(), 0);
+}
+
+#[test]
 fn the_probe_motion_for_deskewing_comes_from_the_gnss_track_and_the_ahrs_yaw() {
     let r = roadside();
     let stage = RoadsideStage::new(&r, 0, 1, Isometry3::identity(), 100_000_000, None).unwrap();
@@ -441,6 +459,21 @@ fn roadside_config_errors_name_the_key() {
             "output = \"out\"",
             "output = \"out\"\ndynamic_radius_m = -1.0",
             "roadside.dynamic_radius_m",
+        ),
+        (
+            "output = \"out\"",
+            "output = \"out\"\nground_contact_sigma_m = -0.1",
+            "roadside.ground_contact_sigma_m",
+        ),
+        (
+            "output = \"out\"",
+            "output = \"out\"\ntime_min_body_weight = -1.0",
+            "roadside.time_min_body_weight",
+        ),
+        (
+            "output = \"out\"",
+            "output = \"out\"\ngicp = { max_position_sigma_m = 0.0 }",
+            "roadside.gicp.max_position_sigma_m",
         ),
     ] {
         assert_eq!(invalid_key(&CONFIG.replace(from, to)), key, "{to}");

@@ -71,6 +71,11 @@ pub struct GicpConfig {
     /// `mobile_clock_sigma_ms` along the track.
     #[serde(default = "default_max_shift")]
     pub max_shift_m: f64,
+    /// A registration whose stated position sigma (its largest axis, held directions
+    /// included) exceeds this is no position guarantee: two sigmas must stay within the
+    /// 6 cm the guarantee is for.
+    #[serde(default = "default_max_position_sigma")]
+    pub max_position_sigma_m: f64,
     /// Add points to the base map's target on the planes between neighbours where it is
     /// sampled sparser than `voxel_m` (docs/ROADSIDE.md, step 6). On by default: on the
     /// scenario it gave more guarantees at every voxel size and no false one.
@@ -89,6 +94,7 @@ impl Default for GicpConfig {
             min_relative_eigenvalue: default_eig(),
             coverage_m: default_coverage(),
             max_shift_m: default_max_shift(),
+            max_position_sigma_m: default_max_position_sigma(),
             interpolate_target: true,
         }
     }
@@ -114,6 +120,9 @@ fn default_gicp_iter() -> usize {
 }
 fn default_max_shift() -> f64 {
     0.5
+}
+fn default_max_position_sigma() -> f64 {
+    0.03
 }
 fn default_coverage() -> f32 {
     0.3
@@ -258,7 +267,9 @@ fn default_body_top_sigma() -> f64 {
     0.02
 }
 fn default_ground_contact_sigma() -> f64 {
-    0.03
+    // A car's ride height varies by 1-2 cm with load and tyre pressure; a paved floor
+    // within a few metres is flat to about 1 cm.
+    0.025
 }
 fn default_body_across_sigma() -> f64 {
     0.0
@@ -467,6 +478,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     }
     non_negative(g.min_relative_eigenvalue, "gicp.min_relative_eigenvalue")?;
     positive(g.max_shift_m, "gicp.max_shift_m")?;
+    positive(g.max_position_sigma_m, "gicp.max_position_sigma_m")?;
     non_negative(f64::from(g.coverage_m), "gicp.coverage_m")?;
     if let Some(k) = r.time_k
         && !(1..=50).contains(&k)

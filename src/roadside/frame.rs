@@ -167,6 +167,18 @@ impl RoadsideStage {
                 s.max_shift_m
             ));
         }
+        let sigma = rec
+            .position_sigma_m
+            .map_or(f64::INFINITY, |s| s.iter().copied().fold(0.0, f64::max));
+        // NaN or no covariance: no stated sigma, no guarantee.
+        let sigma_ok = sigma <= s.max_position_sigma_m;
+        if rec.position_guaranteed && !sigma_ok {
+            rec.position_guaranteed = false;
+            rec.position_reason = Some(format!(
+                "the stated position sigma {sigma:.3} m exceeds {} m",
+                s.max_position_sigma_m
+            ));
+        }
         if !rec.position_guaranteed {
             self.stats.position_not_guaranteed += 1;
             return Err(format!(

@@ -125,9 +125,9 @@ pub fn register(
     })
 }
 
-/// Base-map points within this horizontal distance of the vehicle reference (the body's
-/// half-length and a little) are floor under the body when they lie less than
-/// [`FLOOR_BAND_M`] above the ground grid's height.
+/// Base-map points within this horizontal distance of the vehicle reference (about a body
+/// length: far from the fixed scanner the map's floor is sparse) are floor under the body
+/// when they lie less than [`FLOOR_BAND_M`] above the ground grid's height.
 const FLOOR_RADIUS_M: f32 = 2.0;
 const FLOOR_BAND_M: f32 = 0.15;
 /// Fewer floor points than this say too little about the floor's height. Why so few: the
