@@ -186,8 +186,8 @@ fn street_pose_and_clock_offset_are_recovered_and_guaranteed() {
 
 #[test]
 fn a_position_whose_stated_sigma_is_too_large_is_not_guaranteed() {
-    // The street frames are guaranteed with sigmas of millimetres (the test above); a bound
-    // below them refuses the same registrations, names the sigma, and integrates nothing.
+    // The street frames are guaranteed with sigmas of about a centimetre (the test above); a
+    // bound below them refuses the same registrations, names the sigma, integrates nothing.
     let mut r = roadside();
     r.gicp.max_position_sigma_m = 1e-5;
     let Run { records, stage, .. } = run(&r, RoadsideScene::street, 2);
@@ -196,7 +196,9 @@ fn a_position_whose_stated_sigma_is_too_large_is_not_guaranteed() {
         assert!(!rec.position_guaranteed && !rec.guaranteed, "{rec:#?}");
         let why = rec.position_reason.as_deref().unwrap();
         assert!(why.starts_with("the stated position sigma "), "{why}");
-        assert!(rec.position_sigma_m.is_some());
+        // Each axis states at least the 1 cm floor added to the Hessian's covariance.
+        let sigma = rec.position_sigma_m.unwrap();
+        assert!(sigma.iter().all(|&s| s >= 0.01), "{sigma:?}");
     }
     assert_eq!(stage.stats.guaranteed, 0);
     assert_eq!(stage.map().static_voxels(), 0);

@@ -76,6 +76,13 @@ pub struct GicpConfig {
     /// 6 cm the guarantee is for.
     #[serde(default = "default_max_position_sigma")]
     pub max_position_sigma_m: f64,
+    /// Added in quadrature to each axis of the stated position sigma. Why: the Hessian's
+    /// covariance takes every point's error as independent, but the map's and the scanners'
+    /// errors are shared by many points, so alone it understates the error (on the
+    /// scenario, 135 of 398 guaranteed positions lay beyond three of its sigmas; with 1 cm
+    /// added, 1).
+    #[serde(default = "default_position_sigma_floor")]
+    pub position_sigma_floor_m: f64,
     /// Add points to the base map's target on the planes between neighbours where it is
     /// sampled sparser than `voxel_m` (docs/ROADSIDE.md, step 6). On by default: on the
     /// scenario it gave more guarantees at every voxel size and no false one.
@@ -95,6 +102,7 @@ impl Default for GicpConfig {
             coverage_m: default_coverage(),
             max_shift_m: default_max_shift(),
             max_position_sigma_m: default_max_position_sigma(),
+            position_sigma_floor_m: default_position_sigma_floor(),
             interpolate_target: true,
         }
     }
@@ -123,6 +131,9 @@ fn default_max_shift() -> f64 {
 }
 fn default_max_position_sigma() -> f64 {
     0.03
+}
+fn default_position_sigma_floor() -> f64 {
+    0.01
 }
 fn default_coverage() -> f32 {
     0.3
@@ -479,6 +490,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     non_negative(g.min_relative_eigenvalue, "gicp.min_relative_eigenvalue")?;
     positive(g.max_shift_m, "gicp.max_shift_m")?;
     positive(g.max_position_sigma_m, "gicp.max_position_sigma_m")?;
+    non_negative(g.position_sigma_floor_m, "gicp.position_sigma_floor_m")?;
     non_negative(f64::from(g.coverage_m), "gicp.coverage_m")?;
     if let Some(k) = r.time_k
         && !(1..=50).contains(&k)

@@ -113,7 +113,7 @@ pub fn register(
             let a = map_t_levelled.rotation * axis;
             cov += a * a.transpose() * sigma.powi(2);
         }
-        cov
+        cov + Matrix3::identity() * s.position_sigma_floor_m.powi(2)
     });
     Ok(Registered {
         held_from_fixed_view: held.iter().map(|d| format!("{d:?}")).collect(),
