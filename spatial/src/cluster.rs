@@ -122,7 +122,9 @@ impl EuclideanClustering {
     }
 }
 
-fn summarise(points: &[Point], indices: Vec<u32>) -> Option<Cluster> {
+/// The cluster of `indices` (into `points`): centroid and bounds. `None` when empty or an
+/// index lies outside `points`.
+pub(crate) fn summarise(points: &[Point], indices: Vec<u32>) -> Option<Cluster> {
     let first = *points.get(*indices.first()? as usize)?;
     let (mut min, mut max) = (first, first);
     let mut sum = [0f64; 3];

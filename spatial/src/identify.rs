@@ -8,7 +8,7 @@
 use thiserror::Error;
 
 use crate::cloud::Point;
-use crate::cluster::Cluster;
+use crate::cluster::{Cluster, summarise};
 
 /// An inclusive range of metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -93,7 +93,8 @@ impl ProbeIdentifier {
         }
         let mut nearest = f64::INFINITY;
         let mut within_gate = 0;
-        let mut candidates: Vec<usize> = Vec::new();
+        // Index and oriented size of each cluster of the probe's size.
+        let mut candidates: Vec<(usize, [f32; 3])> = Vec::new();
         let mut nearest_in_gate = (f64::INFINITY, [0f32; 3]);
         for (i, c) in clusters.iter().enumerate() {
             let d = (c.centroid[0] - hint[0]).hypot(c.centroid[1] - hint[1]);
@@ -107,7 +108,7 @@ impl ProbeIdentifier {
                 nearest_in_gate = (d, size);
             }
             if self.fits(size) {
-                candidates.push(i);
+                candidates.push((i, size));
             }
         }
         match candidates.as_slice() {
@@ -119,17 +120,23 @@ impl ProbeIdentifier {
                 within_gate,
                 nearest_size: nearest_in_gate.1,
             }),
-            &[i] => Ok(self.identified(vec![i], clusters[i].clone(), points, hint)),
+            &[(i, size)] => Ok(identified(vec![i], clusters[i].clone(), size, hint)),
             parts => {
-                let body = union(parts.iter().map(|&i| &clusters[i]), points);
-                let id = self.identified(parts.to_vec(), body, points, hint);
-                if self.fits(id.size) {
-                    Ok(id)
-                } else {
-                    Err(NotIdentified::Ambiguous {
-                        candidates: parts.len(),
-                    })
+                let ambiguous = NotIdentified::Ambiguous {
+                    candidates: parts.len(),
+                };
+                let mut indices: Vec<u32> = parts
+                    .iter()
+                    .flat_map(|&(i, _)| clusters[i].indices.iter().copied())
+                    .collect();
+                indices.sort_unstable();
+                let body = summarise(points, indices).ok_or(ambiguous)?;
+                let size = oriented_size(&body, points);
+                if !self.fits(size) {
+                    return Err(ambiguous);
                 }
+                let parts = parts.iter().map(|&(i, _)| i).collect();
+                Ok(identified(parts, body, size, hint))
             }
         }
     }
@@ -139,51 +146,16 @@ impl ProbeIdentifier {
             && self.size.width.contains(size[1])
             && self.size.height.contains(size[2])
     }
-
-    fn identified(
-        &self,
-        parts: Vec<usize>,
-        body: Cluster,
-        points: &[Point],
-        hint: [f64; 3],
-    ) -> Identified {
-        let c = body.centroid;
-        Identified {
-            parts,
-            position: c,
-            distance_to_hint: (c[0] - hint[0]).hypot(c[1] - hint[1]),
-            size: oriented_size(&body, points),
-            body,
-        }
-    }
 }
 
-/// One cluster of the points of `parts`, its centroid over all of them.
-fn union<'a>(parts: impl Iterator<Item = &'a Cluster>, points: &[Point]) -> Cluster {
-    let mut indices: Vec<u32> = Vec::new();
-    let (mut min, mut max) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-    for c in parts {
-        indices.extend(&c.indices);
-        for k in 0..3 {
-            min[k] = min[k].min(c.min[k]);
-            max[k] = max[k].max(c.max[k]);
-        }
-    }
-    indices.sort_unstable();
-    let mut sum = [0f64; 3];
-    let mut n = 0usize;
-    for p in indices.iter().filter_map(|&i| points.get(i as usize)) {
-        for k in 0..3 {
-            sum[k] += f64::from(p[k]);
-        }
-        n += 1;
-    }
-    let centroid = sum.map(|v| v / n.max(1) as f64);
-    Cluster {
-        indices,
-        centroid,
-        min,
-        max,
+fn identified(parts: Vec<usize>, body: Cluster, size: [f32; 3], hint: [f64; 3]) -> Identified {
+    let c = body.centroid;
+    Identified {
+        parts,
+        position: c,
+        distance_to_hint: (c[0] - hint[0]).hypot(c[1] - hint[1]),
+        size,
+        body,
     }
 }
 

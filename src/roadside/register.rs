@@ -51,8 +51,8 @@ pub fn register(
     let mut start = initial.map_t_levelled;
     let mut reg = s.gicp.register(&map.target, &source, &start);
     let mut held: Vec<Direction> = Vec::new();
-    let mut height_from = None;
-    let mut height_sigma = s.body_top_sigma_m;
+    // Where a held height came from, and its sigma.
+    let mut height: Option<(&'static str, f64)> = None;
     // At most one re-run per measurable direction.
     for _ in 0..2 {
         let PositionVerdict::NotGuaranteed(PositionReason::Degenerate { direction, .. }) =
@@ -80,8 +80,7 @@ pub fn register(
                     break;
                 };
                 start.translation.vector.z = z;
-                height_from = Some(from);
-                height_sigma = sigma;
+                height = Some((from, sigma));
             }
             _ => break,
         }
@@ -108,7 +107,10 @@ pub fn register(
         for d in &held {
             let (axis, sigma) = match d {
                 Direction::TranslationY => (nalgebra::Vector3::y(), s.body_across_sigma_m),
-                _ => (nalgebra::Vector3::z(), height_sigma),
+                _ => (
+                    nalgebra::Vector3::z(),
+                    height.map_or(0.0, |(_, sigma)| sigma),
+                ),
             };
             let a = map_t_levelled.rotation * axis;
             cov += a * a.transpose() * sigma.powi(2);
@@ -117,7 +119,7 @@ pub fn register(
     });
     Ok(Registered {
         held_from_fixed_view: held.iter().map(|d| format!("{d:?}")).collect(),
-        height_from,
+        height_from: height.map(|(from, _)| from),
         reg,
         map_t_lidar,
         map_t_levelled,
