@@ -205,6 +205,25 @@ fn a_position_whose_stated_sigma_is_too_large_is_not_guaranteed() {
 }
 
 #[test]
+fn a_registration_on_too_few_points_is_not_guaranteed() {
+    // The street frames register thousands of points; a bound above them refuses each
+    // before G-ICP runs, naming the count and the key.
+    let mut r = roadside();
+    r.gicp.min_source_points = 1_000_000;
+    let Run { records, stage, .. } = run(&r, RoadsideScene::street, 2);
+    assert_eq!(records.len(), 2);
+    for rec in &records {
+        assert!(!rec.position_guaranteed && !rec.guaranteed, "{rec:#?}");
+        let why = rec.reason.as_deref().unwrap_or("");
+        assert!(why.starts_with("position: only "), "{why}");
+        assert!(why.contains("gicp.min_source_points = 1000000"), "{why}");
+        assert_eq!(rec.gicp_iterations, None);
+    }
+    assert_eq!(stage.stats.guaranteed, 0);
+    assert_eq!(stage.map().static_voxels(), 0);
+}
+
+#[test]
 fn the_probe_motion_for_deskewing_comes_from_the_gnss_track_and_the_ahrs_yaw() {
     let r = roadside();
     let stage = RoadsideStage::new(&r, 0, 1, Isometry3::identity(), 100_000_000, None).unwrap();
@@ -476,6 +495,11 @@ fn roadside_config_errors_name_the_key() {
             "output = \"out\"",
             "output = \"out\"\ngicp = { max_position_sigma_m = 0.0 }",
             "roadside.gicp.max_position_sigma_m",
+        ),
+        (
+            "output = \"out\"",
+            "output = \"out\"\ngicp = { weak_tilt_min_relative_eigenvalue = -0.1 }",
+            "roadside.gicp.weak_tilt_min_relative_eigenvalue",
         ),
     ] {
         assert_eq!(invalid_key(&CONFIG.replace(from, to)), key, "{to}");

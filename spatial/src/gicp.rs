@@ -224,6 +224,27 @@ pub struct Registration {
     pub error: f64,
     pub degeneracy: Degeneracy,
     pub verdict: PositionVerdict,
+    /// The information before any axis was held, and the inliers' centroid (source frame)
+    /// it is analysed about: what [`Registration::degeneracy_given`] reads.
+    pub information_free: Matrix6<f64>,
+    pub centroid: Vector3<f64>,
+}
+
+impl Registration {
+    /// The degeneracy analysis of the other directions when `bounded` are known by other
+    /// means, besides the directions the registration held (`held`).
+    pub fn degeneracy_given(&self, held: &[Direction], bounded: &[Direction]) -> Degeneracy {
+        let mut axes = [false; 6];
+        for d in held.iter().chain(bounded) {
+            axes[d.axis()] = true;
+        }
+        analyse_holding(
+            &self.information_free,
+            &self.centroid,
+            self.degeneracy.lever_m,
+            &axes,
+        )
+    }
 }
 
 impl Linearised {
@@ -372,6 +393,8 @@ impl Gicp {
             error: lin.error,
             degeneracy,
             verdict,
+            information_free: lin.h_free,
+            centroid: lin.centroid,
         }
     }
 

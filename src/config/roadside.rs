@@ -61,6 +61,18 @@ pub struct GicpConfig {
     pub min_inlier_ratio: f64,
     #[serde(default = "default_eig")]
     pub min_relative_eigenvalue: f64,
+    /// Fewer mobile points than this (after the G-ICP leaf) inside the fixed scanner's view
+    /// are no registration to guarantee a position with, however well they fit: the
+    /// degeneracy check measures directions against each other, not against the noise.
+    #[serde(default = "default_min_source_points")]
+    pub min_source_points: usize,
+    /// A roll or pitch weaker than `min_relative_eigenvalue` but at least this leaves the
+    /// position guaranteed once the height is held from the fixed view (roof or floor) and
+    /// the other directions pass: about the held reference the tilt moves the LiDAR only by
+    /// its mounting height, and the stated sigma carries that. Set it to
+    /// `min_relative_eigenvalue` to refuse every weak tilt.
+    #[serde(default = "default_weak_tilt_eig")]
+    pub weak_tilt_min_relative_eigenvalue: f64,
     /// Mobile points with no base-map point this close after the initial alignment lie
     /// outside what the fixed scanner saw and are not registered; 0 registers all.
     #[serde(default = "default_coverage")]
@@ -99,6 +111,8 @@ impl Default for GicpConfig {
             max_iterations: default_gicp_iter(),
             min_inlier_ratio: default_inlier(),
             min_relative_eigenvalue: default_eig(),
+            weak_tilt_min_relative_eigenvalue: default_weak_tilt_eig(),
+            min_source_points: default_min_source_points(),
             coverage_m: default_coverage(),
             max_shift_m: default_max_shift(),
             max_position_sigma_m: default_max_position_sigma(),
@@ -137,6 +151,17 @@ fn default_position_sigma_floor() -> f64 {
 }
 fn default_coverage() -> f32 {
     0.3
+}
+fn default_weak_tilt_eig() -> f64 {
+    // A tenth of the general threshold: a guard against a tilt the cost does not constrain
+    // at all (the solver then follows noise), not a tuned value. On the scenario's weak
+    // tilts (0.005-0.02) the held-height position was at most 2.5 cm off.
+    0.002
+}
+fn default_min_source_points() -> usize {
+    // On the scenario's laps every position within 6 cm rested on 2 000 points or more;
+    // three frames the fixed scanner saw only the edge of rested on 97-131, 7-13 cm off.
+    500
 }
 fn default_inlier() -> f64 {
     twinfuse_spatial::Gicp::default().min_inlier_ratio
@@ -488,6 +513,10 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
         return Err((key("gicp.min_inlier_ratio"), "must be in 0..=1".into()));
     }
     non_negative(g.min_relative_eigenvalue, "gicp.min_relative_eigenvalue")?;
+    non_negative(
+        g.weak_tilt_min_relative_eigenvalue,
+        "gicp.weak_tilt_min_relative_eigenvalue",
+    )?;
     positive(g.max_shift_m, "gicp.max_shift_m")?;
     positive(g.max_position_sigma_m, "gicp.max_position_sigma_m")?;
     non_negative(g.position_sigma_floor_m, "gicp.position_sigma_floor_m")?;

@@ -146,6 +146,7 @@ impl RoadsideStage {
         rec.inlier_ratio = Some(reg.inlier_ratio);
         rec.held_from_fixed_view = registered.held_from_fixed_view.clone();
         rec.height_from = registered.height_from.map(str::to_owned);
+        rec.weak_tilt_accepted = registered.weak_tilt.map(|(d, _)| format!("{d:?}"));
         rec.min_relative_eigenvalue = Some(reg.degeneracy.relative_eigenvalues[0]);
         rec.weakest_direction = Some(format!("{:?}", reg.degeneracy.weakest));
         rec.gicp_iterations = Some(reg.iterations);

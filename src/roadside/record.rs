@@ -114,6 +114,10 @@ pub struct GuaranteeRecord {
     /// "roof" or "floor" when the height was held.
     #[serde(default)]
     pub height_from: Option<String>,
+    /// "RotationX" or "RotationY": a roll or pitch weaker than the degeneracy check asks,
+    /// judged with the height held (its relative eigenvalue is `min_relative_eigenvalue`).
+    #[serde(default)]
+    pub weak_tilt_accepted: Option<String>,
     pub gicp_iterations: Option<usize>,
     pub position_guaranteed: bool,
     pub position_reason: Option<String>,

@@ -24,12 +24,20 @@ pub struct Registered {
     pub held_from_fixed_view: Vec<String>,
     /// Where a held height came from: the body's `roof`, or the `floor` it stands on.
     pub height_from: Option<&'static str>,
+    /// A roll or pitch weaker than the degeneracy check asks that was judged with the
+    /// height held (`accept_weak_tilt`), and its relative eigenvalue.
+    pub weak_tilt: Option<(Direction, f64)>,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum RegisterError {
     #[error("mobile cloud unusable for G-ICP: {0}")]
     Source(#[from] twinfuse_spatial::gicp::GicpError),
+    #[error(
+        "only {points} mobile points inside the fixed scanner's view to register \
+         (gicp.min_source_points = {required})"
+    )]
+    TooFewPoints { points: usize, required: usize },
 }
 
 /// Registers `cleaned` (levelled vehicle frame) onto the base map. When the scene leaves a
@@ -48,6 +56,12 @@ pub fn register(
     s: &StageSettings,
 ) -> Result<Registered, RegisterError> {
     let source = GicpCloud::new(cleaned, &s.source_prep)?;
+    if source.points().len() < s.min_source_points {
+        return Err(RegisterError::TooFewPoints {
+            points: source.points().len(),
+            required: s.min_source_points,
+        });
+    }
     let mut start = initial.map_t_levelled;
     let mut reg = s.gicp.register(&map.target, &source, &start);
     let mut held: Vec<Direction> = Vec::new();
@@ -60,36 +74,52 @@ pub fn register(
         else {
             break;
         };
-        match direction {
-            Direction::TranslationY if s.body_across_sigma_m > 0.0 => {}
-            Direction::TranslationZ => {
-                let roof = initial
-                    .vehicle_z_from_roof
-                    .filter(|_| s.body_top_sigma_m > 0.0)
-                    .map(|z| (z, "roof", s.body_top_sigma_m));
-                let floor = || {
-                    let at = start.translation.vector;
-                    let ground = map
-                        .ground
-                        .as_ref()
-                        .filter(|_| s.ground_contact_sigma_m > 0.0)?;
-                    let z = floor_height(&map.map, ground, [at.x, at.y])?;
-                    Some((z - s.vehicle_bottom_m, "floor", s.ground_contact_sigma_m))
-                };
-                let Some((z, from, sigma)) = roof.or_else(floor) else {
-                    break;
-                };
-                start.translation.vector.z = z;
-                height = Some((from, sigma));
+        // A weak tilt about the inliers' centroid, metres away, drags the LiDAR up or down;
+        // with the height held from the fixed view it is judged below.
+        let hold = match direction {
+            Direction::TranslationY if s.body_across_sigma_m > 0.0 => direction,
+            Direction::TranslationZ => direction,
+            Direction::RotationX | Direction::RotationY if weak_tilt_judged(s) => {
+                Direction::TranslationZ
             }
             _ => break,
-        }
-        if held.contains(&direction) {
+        };
+        if held.contains(&hold) {
             break;
         }
-        held.push(direction);
+        if hold == Direction::TranslationZ {
+            let roof = initial
+                .vehicle_z_from_roof
+                .filter(|_| s.body_top_sigma_m > 0.0)
+                .map(|z| (z, "roof", s.body_top_sigma_m));
+            let floor = || {
+                let at = start.translation.vector;
+                let ground = map
+                    .ground
+                    .as_ref()
+                    .filter(|_| s.ground_contact_sigma_m > 0.0)?;
+                let z = floor_height(&map.map, ground, [at.x, at.y])?;
+                Some((z - s.vehicle_bottom_m, "floor", s.ground_contact_sigma_m))
+            };
+            let Some((z, from, sigma)) = roof.or_else(floor) else {
+                break;
+            };
+            start.translation.vector.z = z;
+            height = Some((from, sigma));
+        }
+        held.push(hold);
         reg = s.gicp.register_holding(&map.target, &source, &start, &held);
     }
+    let weak_tilt = weak_tilt_judged(s)
+        .then(|| {
+            accept_weak_tilt(
+                &mut reg,
+                &held,
+                s.weak_tilt_min_relative_eigenvalue,
+                s.gicp.min_relative_eigenvalue,
+            )
+        })
+        .flatten();
     let map_t_levelled = reg.t_target_source;
     let levelled_t_vehicle = Isometry3::from_parts(nalgebra::Translation3::identity(), *level);
     let map_t_lidar = map_t_levelled * levelled_t_vehicle * s.vehicle_t_lidar;
@@ -118,6 +148,7 @@ pub fn register(
         cov + Matrix3::identity() * s.position_sigma_floor_m.powi(2)
     });
     Ok(Registered {
+        weak_tilt,
         held_from_fixed_view: held.iter().map(|d| format!("{d:?}")).collect(),
         height_from: height.map(|(from, _)| from),
         reg,
@@ -125,6 +156,46 @@ pub fn register(
         map_t_levelled,
         position_cov,
     })
+}
+
+fn weak_tilt_judged(s: &StageSettings) -> bool {
+    s.weak_tilt_min_relative_eigenvalue < s.gicp.min_relative_eigenvalue
+}
+
+/// Turns a registration refused only for a weak roll or pitch into a guarantee when the
+/// height is held from the fixed view. Why that is sound: the check refuses a weak direction
+/// because the solver may move along it freely, and a tilt about the inliers' centroid,
+/// metres away, moves the LiDAR by that many metres times the tilt. Once the height of the
+/// vehicle reference comes from the fixed view, a tilt moves the LiDAR only by its mounting
+/// height times the tilt, which the covariance propagates into the stated sigma (and the
+/// sigma test bounds). The tilt must still be constrained at all (at least `guard`), the
+/// registration must have converged, and the other directions must pass the check
+/// (`required`) as if the tilt were known.
+fn accept_weak_tilt(
+    reg: &mut Registration,
+    held: &[Direction],
+    guard: f64,
+    required: f64,
+) -> Option<(Direction, f64)> {
+    let PositionVerdict::NotGuaranteed(PositionReason::Degenerate {
+        direction: direction @ (Direction::RotationX | Direction::RotationY),
+        relative_eigenvalue,
+        ..
+    }) = reg.verdict
+    else {
+        return None;
+    };
+    let tilts = [Direction::RotationX, Direction::RotationY];
+    let rest = reg.degeneracy_given(held, &tilts);
+    let accepted = held.contains(&Direction::TranslationZ)
+        && relative_eigenvalue >= guard
+        && reg.converged
+        && rest.relative_eigenvalues[0] >= required;
+    if !accepted {
+        return None;
+    }
+    reg.verdict = PositionVerdict::Guaranteed;
+    Some((direction, relative_eigenvalue))
 }
 
 /// Base-map points within this horizontal distance of the vehicle reference (about a body
@@ -200,6 +271,78 @@ mod tests {
         assert!((z - 0.4).abs() < 0.005, "{z}");
         // Beyond the map's ground grid there is no floor to stand on.
         assert_eq!(floor_height(&map, &ground, [40.0, 0.0]), None);
+    }
+
+    /// A registration whose normalised information is `diag` (about the origin, unit
+    /// levers), judged as G-ICP judges it at 0.02 with `held` held.
+    fn registration(diag: [f64; 6], held: &[Direction], converged: bool) -> Registration {
+        use twinfuse_spatial::degeneracy::analyse_holding;
+        let h = nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::from(diag));
+        let mut axes = [false; 6];
+        for d in held {
+            axes[d.axis()] = true;
+        }
+        let degeneracy = analyse_holding(&h, &nalgebra::Vector3::zeros(), [1.0; 3], &axes);
+        let rel = degeneracy.relative_eigenvalues[0];
+        let verdict = if rel < 0.02 {
+            PositionVerdict::NotGuaranteed(PositionReason::Degenerate {
+                direction: degeneracy.weakest,
+                relative_eigenvalue: rel,
+                required: 0.02,
+            })
+        } else {
+            PositionVerdict::Guaranteed
+        };
+        Registration {
+            t_target_source: Isometry3::identity(),
+            information: h,
+            covariance: h.try_inverse(),
+            inliers: 1000,
+            source_points: 1000,
+            inlier_ratio: 1.0,
+            iterations: 4,
+            converged,
+            error: 1.0,
+            degeneracy,
+            verdict,
+            information_free: h,
+            centroid: nalgebra::Vector3::zeros(),
+        }
+    }
+
+    #[test]
+    fn a_weak_tilt_is_judged_only_with_the_height_held_and_the_rest_constrained() {
+        let z = [Direction::TranslationZ];
+        let accept = |diag, held: &[Direction], converged| {
+            let mut reg = registration(diag, held, converged);
+            let before = reg.verdict;
+            let got = accept_weak_tilt(&mut reg, held, 0.002, 0.02);
+            let expected = if got.is_some() {
+                PositionVerdict::Guaranteed
+            } else {
+                before
+            };
+            assert_eq!(reg.verdict, expected);
+            got
+        };
+        // Roll at 0.005 of the strongest direction, the rest well constrained.
+        let roll = [0.005, 1.0, 1.0, 1.0, 1.0, 1.0];
+        let got = accept(roll, &z, true).unwrap();
+        assert_eq!(got.0, Direction::RotationX);
+        assert!((got.1 - 0.005).abs() < 1e-12, "{got:?}");
+        let pitch = [1.0, 0.01, 1.0, 1.0, 1.0, 1.0];
+        assert_eq!(accept(pitch, &z, true).unwrap().0, Direction::RotationY);
+        // Without the height from the fixed view, the tilt drags the LiDAR: refused.
+        assert_eq!(accept(roll, &[], true), None);
+        // Not constrained at all (below the guard), or not converged: refused.
+        assert_eq!(accept([0.001, 1.0, 1.0, 1.0, 1.0, 1.0], &z, true), None);
+        assert_eq!(accept(roll, &z, false), None);
+        // A weak tilt does not excuse a weak translation beside it.
+        assert_eq!(accept([0.005, 1.0, 1.0, 1.0, 0.01, 1.0], &z, true), None);
+        // Yaw is not a tilt: it moves the body along the track.
+        assert_eq!(accept([1.0, 1.0, 0.005, 1.0, 1.0, 1.0], &z, true), None);
+        // A guaranteed registration is left as it is.
+        assert_eq!(accept([1.0; 6], &z, true), None);
     }
 
     #[test]

@@ -106,6 +106,11 @@ pub struct StageSettings {
     /// Largest horizontal move of the vehicle by the registration from the initial
     /// alignment for a position guarantee.
     pub max_shift_m: f64,
+    /// A weak roll or pitch at least this (relative eigenvalue) is judged with the height
+    /// held from the fixed view instead of refused.
+    pub weak_tilt_min_relative_eigenvalue: f64,
+    /// Fewer source points (after the G-ICP leaf) are not registered.
+    pub min_source_points: usize,
     /// Largest stated position sigma (any axis) of a position guarantee.
     pub max_position_sigma_m: f64,
     /// Added in quadrature to each axis of the registration's position sigma.
@@ -243,6 +248,8 @@ impl StageSettings {
             ground_clearance_m: cfg.ground_clearance_m,
             body_across_sigma_m: cfg.body_across_sigma_m,
             max_shift_m: cfg.gicp.max_shift_m,
+            weak_tilt_min_relative_eigenvalue: cfg.gicp.weak_tilt_min_relative_eigenvalue,
+            min_source_points: cfg.gicp.min_source_points,
             max_position_sigma_m: cfg.gicp.max_position_sigma_m,
             position_sigma_floor_m: cfg.gicp.position_sigma_floor_m,
             body_top_sigma_m: cfg.body_top_sigma_m,
