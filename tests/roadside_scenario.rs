@@ -171,11 +171,17 @@ fn the_feature_poor_variant_from_the_cli_replays_with_zero_errors() {
 
 /// Runs `twinfuse replay` and `twinfuse evaluate` on a scenario directory; the evaluation.
 fn replay_and_evaluate(d: &Path) -> serde_json::Value {
+    replay_and_evaluate_as(d, CONFIG_FILE, "out/roadside")
+}
+
+/// As [`replay_and_evaluate`] with the config `config` (in `d`), whose roadside output is
+/// `output` (relative to `d`).
+fn replay_and_evaluate_as(d: &Path, config: &str, output: &str) -> serde_json::Value {
     let exe = env!("CARGO_BIN_EXE_twinfuse");
     let replay = Command::new(exe)
         .arg("replay")
         .arg("--config")
-        .arg(d.join(CONFIG_FILE))
+        .arg(d.join(config))
         .arg(d.join("roadside.pcap"))
         .arg(d.join("probe.pcap"))
         .arg("--serial")
@@ -192,12 +198,12 @@ fn replay_and_evaluate(d: &Path) -> serde_json::Value {
         stderr.contains("roadside: ") && stderr.contains(" probe frames; "),
         "{stderr}"
     );
-    let json = d.join("evaluation.json");
+    let json = d.join(output).join("evaluation.json");
     let eval = Command::new(exe)
         .args(["evaluate", "--scenario"])
         .arg(d)
         .arg("--output")
-        .arg(d.join("out/roadside"))
+        .arg(d.join(output))
         .arg("--json")
         .arg(&json)
         .output()
@@ -241,4 +247,51 @@ fn on_the_south_straight_the_guarantees_meet_the_accuracy_goals() {
         from_floor >= 3,
         "{from_floor} guarantees with the height from the floor"
     );
+}
+
+/// The base map one run built is saved beside its records; a second run that loads it
+/// (`base_map = { pcd = ... }`) has no warm-up and guarantees frames the first run spent
+/// building the map, with no false guarantee.
+#[test]
+fn a_base_map_saved_by_one_run_is_loaded_by_the_next_without_warm_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut opts = RoadsideOptions::new(2, 5.0);
+    opts.clock_offset_ns = Some(-63_000_000);
+    generate(&opts, d).unwrap();
+    let first = replay_and_evaluate(d);
+    let warm_up = first["warm_up_frames"].as_u64().unwrap();
+    assert!(warm_up >= 20, "{first}");
+    let saved = d.join("out/roadside/base_map.pcd");
+    let points = twinfuse_spatial::pcd::read(&saved).unwrap();
+    assert!(points.len() > 10_000, "{} base map points", points.len());
+
+    let text = std::fs::read_to_string(d.join(CONFIG_FILE)).unwrap();
+    let from = "base_map = { seconds = 3.0 }";
+    assert!(text.contains(from), "{text}");
+    let reuse = text
+        .replace(from, "base_map = { pcd = \"out/roadside/base_map.pcd\" }")
+        .replace("output = \"out/roadside\"", "output = \"reuse/roadside\"");
+    std::fs::write(d.join("reuse.toml"), reuse).unwrap();
+    let second = replay_and_evaluate_as(d, "reuse.toml", "reuse/roadside");
+    let n = |k: &str| second[k].as_u64().unwrap();
+    assert_eq!(n("warm_up_frames"), 0, "{second}");
+    assert_eq!(n("false_guarantees"), 0, "{second}");
+    assert!(
+        n("position_guaranteed") > first["position_guaranteed"].as_u64().unwrap(),
+        "{second}"
+    );
+    // Some of the frames the first run spent building the map are guaranteed now.
+    let records = std::fs::read_to_string(d.join("reuse/roadside/guarantee.jsonl")).unwrap();
+    let early = records
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|r| r["seq"].as_u64().unwrap() < warm_up && r["position_guaranteed"] == true)
+        .count();
+    assert!(
+        early >= 5,
+        "{early} of the first {warm_up} frames guaranteed"
+    );
+    // A loaded map is not written again.
+    assert!(!d.join("reuse/roadside/base_map.pcd").exists());
 }

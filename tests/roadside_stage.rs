@@ -243,6 +243,16 @@ fn the_probe_motion_for_deskewing_comes_from_the_gnss_track_and_the_ahrs_yaw() {
         .unwrap();
     assert!((m.speed_mps - v[0].hypot(v[1])).abs() < 1e-3, "{m:?}");
     assert!(m.yaw_rate.abs() < 1e-6, "{m:?}");
+    // At the first records (a run that starts with a loaded base map guarantees these
+    // frames) the difference covers what there is, not half the window divided by all of it.
+    for ms in [0, 50, 200] {
+        let t = Timestamp::from_ns(scene.stamp(0) + ms * 1_000_000);
+        let m = nav.motion_at(t, 250_000_000, 500_000_000).unwrap();
+        assert!(
+            (m.speed_mps - v[0].hypot(v[1])).abs() < 1e-3,
+            "{ms} ms: {m:?}"
+        );
+    }
     // Beyond the records there is nothing to difference.
     assert!(
         nav.motion_at(

@@ -197,17 +197,27 @@ impl NavHistory {
         newest(self.fixes.back().map(|e| e.0)) && newest(self.attitudes.back().map(|e| e.0))
     }
 
-    /// The probe's forward speed and yaw rate at `t`: central differences over
-    /// +-`half_ns` of the GNSS track (projected on the heading) and of the AHRS yaw. `None`
-    /// without fixes and attitudes on both sides, or with fixes off the ellipsoid's range.
+    /// The probe's forward speed and yaw rate at `t`: differences over +-`half_ns` of the
+    /// GNSS track (projected on the heading) and of the AHRS yaw, shortened to the span both
+    /// streams cover. Why shortened, not clamped: at the start of the records the lookup at
+    /// `t - half_ns` falls back to the first fix, and dividing its displacement by the whole
+    /// window gave 0.1-0.9 of the speed and even its opposite. `None` when less than
+    /// `half_ns` is covered, or with fixes off the ellipsoid's range.
     pub fn motion_at(&self, t: Timestamp, half_ns: i64, max_age_ns: i64) -> Option<Motion> {
-        let (t0, t1) = (t.saturating_add_ns(-half_ns), t.saturating_add_ns(half_ns));
+        let first = self.fixes.front()?.0.max(self.attitudes.front()?.0);
+        let last = self.fixes.back()?.0.min(self.attitudes.back()?.0);
+        let t0 = t.saturating_add_ns(-half_ns).max(first);
+        let t1 = t.saturating_add_ns(half_ns).min(last);
+        let span_ns = t1.diff_ns(t0);
+        if span_ns < half_ns {
+            return None;
+        }
         let (a, b) = (self.hint_at(t0, max_age_ns)?, self.hint_at(t1, max_age_ns)?);
         let (qa, qb) = (
             self.attitude_at(t0, max_age_ns)?,
             self.attitude_at(t1, max_age_ns)?,
         );
-        let dt = 2.0 * half_ns as f64 * 1e-9;
+        let dt = span_ns as f64 * 1e-9;
         // The displacement in the tangent plane at the first fix (the AHRS yaw is ENU).
         let d = LocalEnu::new(a.position)
             .and_then(|enu| enu.forward(b.position))

@@ -36,7 +36,8 @@ use crate::time::Timestamp;
 use buffers::{FixedFrames, NavHistory, PendingMobile};
 use preprocess::{BaseMapState, FixedPreprocessor};
 use record::{
-    GuaranteeLog, GuaranteeRecord, MAP_INFO_FILE, MAP_PCD_FILE, MAP_PNG_FILE, MapInfo, OutputError,
+    BASE_MAP_PCD_FILE, GuaranteeLog, GuaranteeRecord, MAP_INFO_FILE, MAP_PCD_FILE, MAP_PNG_FILE,
+    MapInfo, OutputError,
 };
 pub use settings::{SetupError, StageSettings};
 
@@ -240,12 +241,28 @@ impl RoadsideStage {
             .process(b, &self.s, self.base.ready().map(|r| &r.map));
         if matches!(self.base, BaseMapState::Building { .. }) {
             let in_map = self.fixed_pre.last_in_map().to_vec();
-            self.base.add(b.stamp.t, &in_map, &self.s);
+            if self.base.add(b.stamp.t, &in_map, &self.s) {
+                self.save_base_map();
+            }
         }
         let newest = frame.stamp;
         self.fixed.push(frame);
         let keep = i64::from(2 * self.s.time_k + 10) * self.period_ns;
         self.fixed.drop_before(newest.saturating_add_ns(-keep));
+    }
+
+    /// Writes the base map just built into the output directory, so later runs at this site
+    /// can load it (`base_map = { pcd = ... }`) and guarantee from their first frame instead
+    /// of building it again. Written when built, not at the end: a daemon runs for days.
+    fn save_base_map(&mut self) {
+        let (Some(dir), Some(ready)) = (&self.out_dir, self.base.ready()) else {
+            return;
+        };
+        let path = dir.join(BASE_MAP_PCD_FILE);
+        if let Err(e) = ready.map.save_pcd(&path) {
+            self.stats.output_errors += 1;
+            tracing::warn!("roadside: {}: {e}", path.display());
+        }
     }
 
     /// A record of the nav stream (only the configured GNSS and AHRS are kept).

@@ -13,6 +13,8 @@ pub const GUARANTEE_FILE: &str = "guarantee.jsonl";
 pub const MAP_INFO_FILE: &str = "map.json";
 pub const MAP_PCD_FILE: &str = "map.pcd";
 pub const MAP_PNG_FILE: &str = "map.png";
+/// The base map built from the fixed scanner's first frames (site-local, binary PCD).
+pub const BASE_MAP_PCD_FILE: &str = "base_map.pcd";
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GeodeticOut {
