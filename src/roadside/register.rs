@@ -47,7 +47,8 @@ pub enum RegisterError {
 /// its roof (little floor in the probe's view), or else from the floor under the body, which
 /// the base map surveyed and the wheels stand on. The levelled frame's y axis is the
 /// vehicle's across-track axis and its z axis is up, so both are axes of the perturbation.
-/// The other directions must be constrained by the scene.
+/// A weak roll or pitch also has the height held, and is then judged by
+/// [`accept_weak_tilt`]. The other directions must be constrained by the scene.
 pub fn register(
     cleaned: &[Point],
     level: &UnitQuaternion<f64>,
