@@ -48,7 +48,7 @@ pub enum RegisterError {
 /// the base map surveyed and the wheels stand on. The levelled frame's y axis is the
 /// vehicle's across-track axis and its z axis is up, so both are axes of the perturbation.
 /// A weak roll or pitch also has the height held, and is then judged by
-/// [`accept_weak_tilt`]. The other directions must be constrained by the scene.
+/// `accept_weak_tilt`. The other directions must be constrained by the scene.
 pub fn register(
     cleaned: &[Point],
     level: &UnitQuaternion<f64>,
