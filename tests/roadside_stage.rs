@@ -199,6 +199,9 @@ fn a_position_whose_stated_sigma_is_too_large_is_not_guaranteed() {
         // Each axis states at least the 1 cm floor added to the Hessian's covariance.
         let sigma = rec.position_sigma_m.unwrap();
         assert!(sigma.iter().all(|&s| s >= 0.01), "{sigma:?}");
+        // And each rotation axis at least its 0.1 deg floor.
+        let rotation = rec.rotation_sigma_deg.unwrap();
+        assert!(rotation.iter().all(|&s| s >= 0.1), "{rotation:?}");
     }
     assert_eq!(stage.stats.guaranteed, 0);
     assert_eq!(stage.map().static_voxels(), 0);
@@ -510,6 +513,11 @@ fn roadside_config_errors_name_the_key() {
             "output = \"out\"",
             "output = \"out\"\ngicp = { weak_tilt_min_relative_eigenvalue = -0.1 }",
             "roadside.gicp.weak_tilt_min_relative_eigenvalue",
+        ),
+        (
+            "output = \"out\"",
+            "output = \"out\"\ngicp = { rotation_sigma_floor_deg = -1.0 }",
+            "roadside.gicp.rotation_sigma_floor_deg",
         ),
     ] {
         assert_eq!(invalid_key(&CONFIG.replace(from, to)), key, "{to}");

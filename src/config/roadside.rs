@@ -95,6 +95,11 @@ pub struct GicpConfig {
     /// added, 1).
     #[serde(default = "default_position_sigma_floor")]
     pub position_sigma_floor_m: f64,
+    /// Added in quadrature to each axis of the stated rotation sigma (degrees), for the
+    /// same reason: on the scenario the Hessian's tilt sigma alone was exceeded 2.3 times
+    /// by the median frame; with 0.1 deg added, 1 of 534 guaranteed frames lay beyond three.
+    #[serde(default = "default_rotation_sigma_floor")]
+    pub rotation_sigma_floor_deg: f64,
     /// Add points to the base map's target on the planes between neighbours where it is
     /// sampled sparser than `voxel_m` (docs/ROADSIDE.md, step 6). On by default: on the
     /// scenario it gave more guarantees at every voxel size and no false one.
@@ -117,6 +122,7 @@ impl Default for GicpConfig {
             max_shift_m: default_max_shift(),
             max_position_sigma_m: default_max_position_sigma(),
             position_sigma_floor_m: default_position_sigma_floor(),
+            rotation_sigma_floor_deg: default_rotation_sigma_floor(),
             interpolate_target: true,
         }
     }
@@ -148,6 +154,9 @@ fn default_max_position_sigma() -> f64 {
 }
 fn default_position_sigma_floor() -> f64 {
     0.01
+}
+fn default_rotation_sigma_floor() -> f64 {
+    0.1
 }
 fn default_coverage() -> f32 {
     0.3
@@ -520,6 +529,7 @@ pub(super) fn validate(cfg: &Config) -> Result<(), Fault> {
     positive(g.max_shift_m, "gicp.max_shift_m")?;
     positive(g.max_position_sigma_m, "gicp.max_position_sigma_m")?;
     non_negative(g.position_sigma_floor_m, "gicp.position_sigma_floor_m")?;
+    non_negative(g.rotation_sigma_floor_deg, "gicp.rotation_sigma_floor_deg")?;
     non_negative(f64::from(g.coverage_m), "gicp.coverage_m")?;
     if let Some(k) = r.time_k
         && !(1..=50).contains(&k)

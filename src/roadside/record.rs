@@ -96,6 +96,12 @@ pub struct GuaranteeRecord {
     pub lidar_geodetic: Option<GeodeticOut>,
     /// One-sigma of the LiDAR position per map axis, metres.
     pub position_sigma_m: Option<[f64; 3]>,
+    /// One-sigma of the registration's rotation about the levelled vehicle's x (roll), y
+    /// (pitch) and z (yaw) axes, degrees: the Hessian's with `gicp.rotation_sigma_floor_deg`
+    /// added. A point at range r of this frame is off in the 4D map by about r times it
+    /// (in radians).
+    #[serde(default)]
+    pub rotation_sigma_deg: Option<[f64; 3]>,
     pub inlier_ratio: Option<f64>,
     /// How far (horizontally, m) the registration moved the vehicle from the initial
     /// alignment, i.e. from where the fixed scanner saw the body.

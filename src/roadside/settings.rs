@@ -115,6 +115,8 @@ pub struct StageSettings {
     pub max_position_sigma_m: f64,
     /// Added in quadrature to each axis of the registration's position sigma.
     pub position_sigma_floor_m: f64,
+    /// Added in quadrature to each axis of the registration's rotation sigma (degrees).
+    pub rotation_sigma_floor_deg: f64,
     /// Sigma of the roof's height seen by the fixed scanner, when it stands in for the
     /// registration's height (0: never).
     pub body_top_sigma_m: f64,
@@ -252,6 +254,7 @@ impl StageSettings {
             min_source_points: cfg.gicp.min_source_points,
             max_position_sigma_m: cfg.gicp.max_position_sigma_m,
             position_sigma_floor_m: cfg.gicp.position_sigma_floor_m,
+            rotation_sigma_floor_deg: cfg.gicp.rotation_sigma_floor_deg,
             body_top_sigma_m: cfg.body_top_sigma_m,
             vehicle_top_m: cfg.body_centre_in_vehicle_m[2] + f64::from(h) / 2.0,
             ground_contact_sigma_m: cfg.ground_contact_sigma_m,
