@@ -102,7 +102,7 @@ fn setup() -> Setup {
 }
 
 fn stage(s: &Setup) -> RoadsideStage {
-    let mut stage = RoadsideStage::new(
+    RoadsideStage::new(
         &s.r,
         0,
         1,
@@ -110,17 +110,24 @@ fn stage(s: &Setup) -> RoadsideStage {
         s.scene.period_ns,
         Some(BaseMap::from_points(s.base.clone())),
     )
-    .expect("stage");
-    let site = stage.settings().site.clone();
-    // Nav for many cycles of the frames (the tick bench re-stamps them).
+    .expect("stage")
+}
+
+/// The nav records of the generated frames' span, re-stamped to cycle `cycle` like the
+/// frames (`restamped`): each cycle drives the same stretch of street again, so every cycle's
+/// frames are identified and registered, not only the first's.
+fn push_nav_cycle(st: &mut RoadsideStage, s: &Setup, cycle: u64) {
+    let site = st.settings().site.clone();
     let span = s.scene.period_ns * FRAMES as i64;
-    for rec in s
+    let shift = cycle as i64 * span;
+    for mut rec in s
         .scene
-        .nav_records(&site, s.scene.stamp(0), s.scene.stamp(0) + 200 * span, 0.6)
+        .nav_records(&site, s.scene.stamp(0), s.scene.stamp(0) + span, 0.6)
     {
-        stage.push_nav(&rec);
+        let t = Timestamp::from_ns(rec.stamp.t.ns() + shift);
+        rec.stamp = Stamp::new(t, rec.stamp.sigma_ns, rec.stamp.source);
+        st.push_nav(&rec);
     }
-    stage
 }
 
 fn copy_xyz(src: &PointBatch, dst: &mut PointBatch) {
@@ -142,6 +149,8 @@ fn restamped(b: &PointBatch, cycle: u64, period_ns: i64) -> PointBatch {
 fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let s = setup();
     let mut st = stage(&s);
+    push_nav_cycle(&mut st, &s, 0);
+    push_nav_cycle(&mut st, &s, 1);
     let settings = st.settings().clone();
     let k = settings.time_k;
     let (f0, m0) = (&s.fixed[10], &s.mobile[10]);
@@ -274,28 +283,39 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     }
     let mut guaranteed = 0u64;
     let mut ticks = 0u64;
+    let mut weak_tilts = 0u64;
     g.bench_function("whole_tick", |b| {
         b.iter_batched(
             || {
                 let n = i + warm;
+                // One cycle ahead, so the last frames' motion and nav waits are covered (a
+                // few hundred records once per cycle, inside the measured routine).
+                let nav = (i > 0 && i % FRAMES == 0).then_some(i / FRAMES + 1);
                 let f = restamped(&s.fixed[(n % FRAMES) as usize], n / FRAMES, p);
                 let m = restamped(&s.mobile[(i % FRAMES) as usize], i / FRAMES, p);
                 i += 1;
-                (f, m)
+                (f, m, nav)
             },
-            |(f, m)| {
+            |(f, m, nav)| {
+                if let Some(cycle) = nav {
+                    push_nav_cycle(&mut st, &s, cycle);
+                }
                 let now = f.stamp.t;
                 st.push_batch(f);
                 st.push_batch(m);
                 st.poll(now, |r| {
                     ticks += 1;
                     guaranteed += u64::from(r.guaranteed);
+                    weak_tilts += u64::from(r.weak_tilt_accepted.is_some());
                 });
             },
             BatchSize::PerIteration,
         )
     });
-    eprintln!("whole tick: {guaranteed} of {ticks} mobile frames guaranteed");
+    eprintln!(
+        "whole tick: {guaranteed} of {ticks} mobile frames guaranteed ({weak_tilts} with a weak \
+         tilt judged at the held height)"
+    );
     g.finish();
 }
 
