@@ -290,7 +290,7 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, group: &str) {
                 let n = i + warm;
                 // One cycle ahead, so the last frames' motion and nav waits are covered (a
                 // few hundred records once per cycle, inside the measured routine).
-                let nav = (i > 0 && i % FRAMES == 0).then_some(i / FRAMES + 1);
+                let nav = (i > 0 && i.is_multiple_of(FRAMES)).then_some(i / FRAMES + 1);
                 let f = restamped(&s.fixed[(n % FRAMES) as usize], n / FRAMES, p);
                 let m = restamped(&s.mobile[(i % FRAMES) as usize], i / FRAMES, p);
                 i += 1;
