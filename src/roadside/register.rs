@@ -111,16 +111,13 @@ pub fn register(
         held.push(hold);
         reg = s.gicp.register_holding(&map.target, &source, &start, &held);
     }
-    let weak_tilt = weak_tilt_judged(s)
-        .then(|| {
-            accept_weak_tilt(
-                &mut reg,
-                &held,
-                s.weak_tilt_min_relative_eigenvalue,
-                s.gicp.min_relative_eigenvalue,
-            )
-        })
-        .flatten();
+    // With the guard at or above the check's threshold no degenerate tilt passes it.
+    let weak_tilt = accept_weak_tilt(
+        &mut reg,
+        &held,
+        s.weak_tilt_min_relative_eigenvalue,
+        s.gicp.min_relative_eigenvalue,
+    );
     let map_t_levelled = reg.t_target_source;
     let levelled_t_vehicle = Isometry3::from_parts(nalgebra::Translation3::identity(), *level);
     let map_t_lidar = map_t_levelled * levelled_t_vehicle * s.vehicle_t_lidar;
@@ -131,7 +128,7 @@ pub fn register(
         let r = map_t_levelled.rotation.to_rotation_matrix().into_inner();
         let mut j = Matrix3x6::zeros();
         j.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(-r * skew(&p.coords)));
+            .copy_from(&(-r * p.coords.cross_matrix()));
         j.fixed_view_mut::<3, 3>(0, 3).copy_from(&r);
         let mut cov = j * c * j.transpose();
         // A held axis has no variance of its own in the registration's covariance.
@@ -234,10 +231,6 @@ pub fn floor_height(map: &BaseMap, ground: &GroundGrid, xy: [f64; 2]) -> Option<
     let mid = heights.len() / 2;
     let (_, median, _) = heights.select_nth_unstable_by(mid, f32::total_cmp);
     Some(f64::from(*median))
-}
-
-fn skew(w: &nalgebra::Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
 }
 
 #[cfg(test)]
