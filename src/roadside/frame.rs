@@ -143,10 +143,9 @@ impl RoadsideStage {
                 c[(2, 2)].max(0.0).sqrt(),
             ]
         });
-        let floor = s.rotation_sigma_floor_deg.to_radians().powi(2);
-        rec.rotation_sigma_deg = reg
-            .covariance
-            .map(|c| [0, 1, 2].map(|i| (c[(i, i)].max(0.0) + floor).sqrt().to_degrees()));
+        rec.rotation_sigma_deg = registered
+            .rotation_sigma_rad
+            .map(|r| r.map(f64::to_degrees));
         rec.inlier_ratio = Some(reg.inlier_ratio);
         rec.held_from_fixed_view = registered.held_from_fixed_view.clone();
         rec.height_from = registered.height_from.map(str::to_owned);

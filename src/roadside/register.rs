@@ -19,6 +19,9 @@ pub struct Registered {
     pub map_t_levelled: Isometry3<f64>,
     /// Covariance (m^2, map axes) of the LiDAR origin's position.
     pub position_cov: Option<Matrix3<f64>>,
+    /// One-sigma (rad) of the rotation about the levelled vehicle's x, y and z axes, with
+    /// `gicp.rotation_sigma_floor_deg` added as the position's sigma gets its floor.
+    pub rotation_sigma_rad: Option<[f64; 3]>,
     /// Directions (levelled vehicle frame) taken from the fixed scanner's view of the body
     /// and held while the mobile cloud fixed the rest.
     pub held_from_fixed_view: Vec<String>,
@@ -145,6 +148,10 @@ pub fn register(
         }
         cov + Matrix3::identity() * s.position_sigma_floor_m.powi(2)
     });
+    let floor = s.rotation_sigma_floor_deg.to_radians().powi(2);
+    let rotation_sigma_rad = reg
+        .covariance
+        .map(|c| [0, 1, 2].map(|i| (c[(i, i)].max(0.0) + floor).sqrt()));
     Ok(Registered {
         weak_tilt,
         held_from_fixed_view: held.iter().map(|d| format!("{d:?}")).collect(),
@@ -153,6 +160,7 @@ pub fn register(
         map_t_lidar,
         map_t_levelled,
         position_cov,
+        rotation_sigma_rad,
     })
 }
 
