@@ -15,6 +15,7 @@ use nalgebra::Isometry3;
 use twinfuse::batch::PointBatch;
 use twinfuse::config::{Config, RoadsideConfig};
 use twinfuse::map4d::Map4d;
+use twinfuse::nav::NavRecord;
 use twinfuse::roadside::buffers::{FixedFrames, transform_into};
 use twinfuse::roadside::preprocess::{self, BaseMapState, FixedPreprocessor, level_mobile};
 use twinfuse::roadside::synthetic::RoadsideScene;
@@ -76,6 +77,8 @@ struct Setup {
     base: Vec<Point>,
     fixed: Vec<PointBatch>,
     mobile: Vec<PointBatch>,
+    /// The nav records of the frames' span (the tick bench re-stamps them per cycle).
+    nav: Vec<NavRecord>,
 }
 
 fn setup() -> Setup {
@@ -92,12 +95,20 @@ fn setup() -> Setup {
     grid.downsample(&scene.base_map_points(1), &mut base);
     let fixed = (0..FRAMES).map(|i| scene.fixed_batch(i)).collect();
     let mobile = (0..FRAMES).map(|i| scene.mobile_batch(i)).collect();
+    let span = scene.period_ns * FRAMES as i64;
+    let nav = scene.nav_records(
+        &probe.settings().site,
+        scene.stamp(0),
+        scene.stamp(0) + span,
+        0.6,
+    );
     Setup {
         r,
         scene,
         base,
         fixed,
         mobile,
+        nav,
     }
 }
 
@@ -117,13 +128,9 @@ fn stage(s: &Setup) -> RoadsideStage {
 /// frames (`restamped`): each cycle drives the same stretch of street again, so every cycle's
 /// frames are identified and registered, not only the first's.
 fn push_nav_cycle(st: &mut RoadsideStage, s: &Setup, cycle: u64) {
-    let site = st.settings().site.clone();
-    let span = s.scene.period_ns * FRAMES as i64;
-    let shift = cycle as i64 * span;
-    for mut rec in s
-        .scene
-        .nav_records(&site, s.scene.stamp(0), s.scene.stamp(0) + span, 0.6)
-    {
+    let shift = cycle as i64 * s.scene.period_ns * FRAMES as i64;
+    for rec in &s.nav {
+        let mut rec = rec.clone();
         let t = Timestamp::from_ns(rec.stamp.t.ns() + shift);
         rec.stamp = Stamp::new(t, rec.stamp.sigma_ns, rec.stamp.source);
         st.push_nav(&rec);
